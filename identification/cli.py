@@ -197,7 +197,60 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         metavar="X",
         help="largest pilot-aircraft noise correlation accepted (default: 0.2)",
     )
+    add_regularized_arguments(p)
     p.set_defaults(handler=run_identify)
+
+
+def add_regularized_arguments(p: argparse.ArgumentParser) -> None:
+    """``--kernel``, ``--lag-window``, ``--delay``, ``--scale-spread`` (``--method
+    regularized`` only)."""
+    g = p.add_argument_group("regularized method (--method regularized)")
+    g.add_argument("--kernel", default=None, metavar="tc-dc|tc|dc|di|ss|auto",
+                   help="kernel design of every row (default: tc-dc, TC on the other "
+                   "channels' lags and DC on the row's own; auto: per row, lowest ABIC)")
+    g.add_argument("--lag-window", type=int, default=None, metavar="L",
+                   help="lags of every row (default: 30)")
+    g.add_argument("--delay", default=None, metavar="auto|none|K",
+                   help="first lag, samples, of the aircraft channels in the pilot rows "
+                   "(default: auto, chosen by the evidence and averaged; give K when the "
+                   "pilot's effective delay is known, e.g. from pilotid fit-pilot: one "
+                   "sample early costs less than one late)")
+    g.add_argument("--scale-spread", default=None, metavar="S|none",
+                   help="sd of the hyperprior on a row's log scales (default: 1; none: "
+                   "pure type-II maximum likelihood)")
+
+
+def regularized_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The regularized method's settings given on the command line.
+
+    Raises
+    ------
+    SettingError
+        For a setting given with another method, or a value that is not one.
+    """
+    from pilotid.identification.errors import SettingError
+
+    given = {name: getattr(args, name, None)
+             for name in ("kernel", "lag_window", "delay", "scale_spread")}
+    given = {name: value for name, value in given.items() if value is not None}
+    if given and args.method != "regularized":
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise SettingError(f"{flags} applies to --method regularized only (got --method "
+                           f"{args.method})")
+    delay = given.get("delay")
+    if isinstance(delay, str) and delay.strip().lstrip("+-").isdigit():
+        given["delay"] = int(delay)
+    spread = given.get("scale_spread")
+    if isinstance(spread, str):
+        if spread.strip().lower() == "none":
+            given["scale_spread"] = None
+        else:
+            try:
+                given["scale_spread"] = float(spread)
+            except ValueError:
+                raise SettingError(f"--scale-spread must be a positive number or 'none'; "
+                                   f"got {spread!r}") from None
+    return given
 
 
 def warn_lines(prog: str, caught: list[warnings.WarningMessage], extra: tuple[str, ...] = ()
@@ -282,6 +335,7 @@ def run_identify(args: argparse.Namespace) -> int:
         n_bootstrap=args.n_bootstrap,
         seed=args.seed,
         structure_threshold=args.structure_threshold,
+        **regularized_settings(args),
     )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

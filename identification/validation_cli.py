@@ -38,6 +38,8 @@ def _band(text: str) -> tuple[float, float]:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``pilotid validate``."""
+    from pilotid.identification.cli import add_regularized_arguments
+
     p = subparsers.add_parser(
         "validate",
         help="compare identified pilot describing functions with the record's ground truth",
@@ -79,12 +81,18 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-mixed", action="store_true",
                    help="pool records even if their configuration or pilot differ, or a run "
                    "set is incomplete (refused otherwise)")
+    add_regularized_arguments(p)
     p.set_defaults(handler=_run_validate)
 
 
 def _run_validate(args: argparse.Namespace) -> int:
     from pilotid.core.atomic import emit_text
-    from pilotid.identification.cli import forcing_argument, read_records, warn_lines
+    from pilotid.identification.cli import (
+        forcing_argument,
+        read_records,
+        regularized_settings,
+        warn_lines,
+    )
     from pilotid.identification.overwrite import input_files, refuse_overwriting_inputs
     from pilotid.identification.records import as_names
     from pilotid.identification.validation import validate
@@ -104,6 +112,7 @@ def _run_validate(args: argparse.Namespace) -> int:
             records, band=args.band, bands=not args.no_bands, n_bootstrap=args.n_bootstrap,
             seed=args.seed, method=args.method, criterion=args.criterion,
             max_order=args.max_order, methods=as_names(args.methods, "method"),
+            **regularized_settings(args),
         )
     warn_lines("pilotid validate", caught)
     if args.json != "-":

@@ -97,6 +97,7 @@ __all__ = [
     "RUN_FILES",
     "TrainingRun",
     "TrainingSettings",
+    "attach_logger",
     "latest_checkpoint",
     "train",
 ]
@@ -543,9 +544,10 @@ def _training_env(settings: TrainingSettings, seed: int) -> VecEnv:
     return venv
 
 
-def _set_logger(model: BaseAlgorithm, verbose: int) -> None:
+def attach_logger(model: BaseAlgorithm, verbose: int = 0) -> None:
     """SB3's table on standard output when ``verbose``, and no log folder: left to itself,
-    ``learn()`` creates ``$TMPDIR/SB3-<date>`` on every call even to print to stdout only."""
+    ``learn()`` creates ``$TMPDIR/SB3-<date>`` on every call even to print to stdout only.
+    Call it on any SB3 model before ``learn()``."""
     from stable_baselines3.common.logger import HumanOutputFormat, Logger
 
     formats = [HumanOutputFormat(sys.stdout)] if verbose else []
@@ -564,7 +566,7 @@ def _build_model(
     policy = POLICIES[settings.algo] if settings.odd_policy else "MlpPolicy"
     model = algo_cls(policy, venv, seed=settings.seed, device="cpu", verbose=verbose,
                      **settings.algorithm_kwargs())
-    _set_logger(model, verbose)
+    attach_logger(model, verbose)
     if checkpoint is not None:
         restore(model, checkpoint)
         return model

@@ -10,6 +10,7 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
+from pilotid.agents.rl.training import attach_logger
 from pilotid.envs.sb3 import SB3VecEnv
 from pilotid.envs.vector import LandingApproachVectorEnv
 
@@ -75,6 +76,7 @@ def test_attributes_and_methods_are_the_batch():
 def test_ppo_learns_a_few_steps():
     env = SB3VecEnv(num_envs=4, config="II")
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    attach_logger(model)  # no SB3 log folder in $TMPDIR
     assert model.learn(total_timesteps=256) is model
     action, _ = model.predict(env.reset(), deterministic=True)
     assert action.shape == (4, 2)

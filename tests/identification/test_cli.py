@@ -140,6 +140,21 @@ def test_plots_are_written(files, tmp_path, capsys):
     assert d["bands"]["seed"] == 0 and d["bands"]["n_bootstrap"] == 20
 
 
+def test_regularized_settings_reach_the_fit(files, capsys):
+    argv = ["identify", str(files["good"]), *ROLES, "--method", "regularized", "--delay", "4",
+            "--kernel", "dc", "--lag-window", "20", "--scale-spread", "none", "--json", "-"]
+    code, out, err = _run(argv, capsys)
+    assert code == 0, err
+    reg = json.loads(out)["regularization"]
+    assert (reg["kernel_setting"], reg["lag_window"], reg["scale_spread"]) == ("dc", 20, None)
+    pilot_rows = [r for r in reg["rows"] if r["channel"] in ("delta_w", "delta_p")]
+    assert [r["delay_samples"] for r in pilot_rows] == [4, 4]
+    # the same numbers as the API with the same settings
+    expected = identify(read_record(files["good"]), method="regularized", delay=4,
+                        kernel="dc", lag_window=20, scale_spread=None, seed=0).to_dict()
+    assert json.loads(out) == json.loads(json.dumps(expected))
+
+
 @pytest.mark.parametrize(
     ("key", "extra", "message"),
     [
@@ -158,6 +173,11 @@ def test_plots_are_written(files, tmp_path, capsys):
         ("good", ["--method", "burg"], r"method must be one of 'least-squares', 'yule-walker'"),
         ("good", ["--omega", "log:1:2"], r"invalid omega 'log:1:2'"),
         ("good", ["--bands", "2"], r"bands must be a confidence level"),
+        ("good", ["--delay", "4"], r"--delay applies to --method regularized only"),
+        ("good", ["--method", "regularized", "--delay", "soon"],
+         r"delay must be 'auto', 'none' or a whole number of samples; got 'soon'"),
+        ("good", ["--method", "regularized", "--scale-spread", "wide"],
+         r"--scale-spread must be a positive number or 'none'; got 'wide'"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(files, tmp_path, capsys, key, extra, message):
@@ -191,8 +211,26 @@ def test_help_lists_the_options(capsys):
         "--bands",
         "--seed",
         "log:START:STOP:N",
+        "--kernel",
+        "--lag-window",
+        "--delay",
+        "--scale-spread",
     ):
         assert option in text
+
+
+def test_help_states_the_regularized_defaults(capsys):
+    from pilotid.identification.regularized import (
+        DEFAULT_KERNEL,
+        DEFAULT_LAG_WINDOW,
+        DEFAULT_SCALE_SPREAD,
+    )
+
+    assert main(["identify", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default: {DEFAULT_KERNEL}," in text
+    assert f"lags of every row (default: {DEFAULT_LAG_WINDOW})" in text
+    assert f"(default: {DEFAULT_SCALE_SPREAD:g};" in text
 
 
 def _console() -> list[str]:

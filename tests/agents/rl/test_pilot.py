@@ -12,6 +12,7 @@ from stable_baselines3 import PPO, SAC
 from pilotid.agents.rl.interface import InterfaceConfig
 from pilotid.agents.rl.pilot import RLPilot, load_rl_pilot
 from pilotid.agents.rl.policies import OddActorCriticPolicy, OddSACPolicy
+from pilotid.agents.rl.training import attach_logger
 from pilotid.agents.rl.wrappers import make_vec_env
 
 CFG = InterfaceConfig(delay_samples=3, history=4, lag_s=0.1)
@@ -21,6 +22,7 @@ def _trained(**kwargs) -> RLPilot:
     venv = make_vec_env("II", 2, interface=CFG, seed=0)
     model = PPO("MlpPolicy", venv, n_steps=128, batch_size=128, n_epochs=2, seed=0,
                 device="cpu", **kwargs)
+    attach_logger(model)  # no SB3 log folder in $TMPDIR
     model.learn(256)  # weights that are not the initial ones
     iface = venv.venv.interface
     return RLPilot(model, CFG, iface.observation_names, iface.action_low, iface.action_high,

@@ -24,7 +24,7 @@ from pilotid.agents.rl.checkpoints import Checkpoint, latest_checkpoint, restore
 from pilotid.agents.rl.interface import InterfaceConfig
 from pilotid.agents.rl.pilot import RLPilot, load_rl_pilot
 from pilotid.agents.rl.safe_files import load_arrays, refuse_pickled
-from pilotid.agents.rl.training import TrainingSettings, train
+from pilotid.agents.rl.training import TrainingSettings, attach_logger, train
 from pilotid.agents.rl.wrappers import make_vec_env
 from pilotid.core.errors import SettingError
 
@@ -176,6 +176,7 @@ def test_sac_checkpoint_restores_weights_optimizers_and_replay_buffer(tmp_path) 
     kw = {"buffer_size": 400, "learning_starts": 50, "batch_size": 32, "device": "cpu",
           "policy_kwargs": {"net_arch": [16, 16]}}
     model = SAC("MlpPolicy", venv, seed=0, **kw)
+    attach_logger(model)  # no SB3 log folder in $TMPDIR
     model.learn(120)
     path = save_checkpoint(model, tmp_path, {"algo": "sac"}, (1.0, 0.1))
     assert sorted(f.name for f in path.iterdir()) == ["checkpoint.json", "replay.npz",

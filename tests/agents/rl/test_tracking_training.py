@@ -10,6 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import pilotid.envs  # noqa: F401  (registers the envs)
 from pilotid.agents.rl.interface import InterfaceConfig
+from pilotid.agents.rl.training import attach_logger
 from pilotid.agents.rl.wrappers import HumanInterfaceWrapper, env_observation_names
 from pilotid.envs.tracking import TRACKING_ENV_ID
 from pilotid.envs.tracking_task import TrackingTask
@@ -48,6 +49,7 @@ def test_a_tiny_ppo_run_trains_on_the_tracking_task() -> None:
     venv = DummyVecEnv([_env, _env])
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0,
                 device="cpu")
+    attach_logger(model)  # no SB3 log folder in $TMPDIR
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256
     obs = venv.reset()
