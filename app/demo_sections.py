@@ -232,4 +232,8 @@ def regularized_figure(r: Any, ls: Any, reg: Any) -> None:
         "bands). Over 20 seeds (benchmarks/identification_accuracy.py) it has the lower "
         "median error on 23 of the 24 channel-lengths, but not on δw/φ at 12000 samples "
         "(0.43 against 0.39 dB), and its 90 % bands of δw/ψ cover the truth at only "
-        "62–78 % of the frequencies from 600 to 12000 samples.", css_class="note")
+        "62–78 % of the frequencies from 600 to 12000 samples. What limits it "
+        "(benchmarks/regularized_bias.py, README “What still limits the regularized "
+        "method”): the evidence starts the wheel row's kernels a sample or more before the "
+        "pilot's delay, which leaves δw/φ's gain a few tenths of a dB high at 12000 samples; "
+        "with the delay known, --delay K removes that bias.", css_class="note")
