@@ -308,6 +308,7 @@ def run_identify(args: argparse.Namespace) -> int:
     """Handler of ``pilotid identify``; returns the exit status."""
     from pathlib import Path
 
+    regularized = regularized_settings(args)     # refused before any branch, not ignored
     if args.method == "fourier":
         from pilotid.identification.fourier_cli import run_fourier
 
@@ -335,7 +336,7 @@ def run_identify(args: argparse.Namespace) -> int:
         n_bootstrap=args.n_bootstrap,
         seed=args.seed,
         structure_threshold=args.structure_threshold,
-        **regularized_settings(args),
+        **regularized,
     )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

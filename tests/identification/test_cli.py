@@ -174,6 +174,8 @@ def test_regularized_settings_reach_the_fit(files, capsys):
         ("good", ["--omega", "log:1:2"], r"invalid omega 'log:1:2'"),
         ("good", ["--bands", "2"], r"bands must be a confidence level"),
         ("good", ["--delay", "4"], r"--delay applies to --method regularized only"),
+        ("good", ["--method", "fourier", "--kernel", "tc"],
+         r"--kernel applies to --method regularized only \(got --method fourier\)"),
         ("good", ["--method", "regularized", "--delay", "soon"],
          r"delay must be 'auto', 'none' or a whole number of samples; got 'soon'"),
         ("good", ["--method", "regularized", "--scale-spread", "wide"],
