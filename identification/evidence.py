@@ -64,7 +64,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
-from pilotid.identification.kernels import Kernel
+from pilotid.identification.kernels import Kernel, tc_framed
 
 __all__ = [
     "DECREMENT_TOL",
@@ -96,6 +96,10 @@ MAX_TRIALS = 30
 ARMIJO = 1e-4
 """Sufficient decrease of an accepted step: at least this share of the directional
 derivative times the step (Nocedal and Wright, "Numerical Optimization", Eq. 3.4)."""
+
+GOOD_GAIN = 0.75
+"""An accepted damped step whose actual decrease is at least this share of the quadratic
+model's prediction drops the damping altogether (otherwise it is divided by 4)."""
 
 LOG_2PI_1 = 1.0 + math.log(2.0 * math.pi)
 """``1 + log 2π``: the constant per row of the profiled ``-2 log ML``."""
@@ -241,7 +245,6 @@ class RowBatch:
         self.p = np.array([[k.n_coordinates for k in ks] for ks in self.kernels])
         self.slots = max(1 + int(self.p.max()), 0 if slots is None else int(slots))
         self.valid = np.arange(self.slots)[None, None, :] <= self.p[:, :, None]
-        self.banded = all(k.tridiagonal for ks in self.kernels for k in ks)
         if data is None:
             self._data_factor()
         else:
@@ -323,12 +326,28 @@ class RowBatch:
             out["dd_logdet"] = np.zeros((k, c, p1, p1))
         groups: dict[tuple[str, int, int], list[tuple[int, int]]] = {}
         kern: dict[str, Kernel] = {}
+        framed: list[tuple[int, int]] = []     # TC blocks: one evaluation for all of them
         for a, i in enumerate(idx):
             for j in range(c):
                 kj = self.kernels[i][j]
+                if kj.name == "tc" and self.lengths[i, j] > 0:
+                    framed.append((a, j))
+                    continue
                 kern[kj.name] = kj
                 groups.setdefault((kj.name, int(self.lengths[i, j]), int(self.start[i, j])),
                                   []).append((a, j))
+        if framed:
+            rows, cols = np.array(framed).T
+            t = tc_framed(x[rows, cols, 1], self.start[idx[rows], cols],
+                          self.lengths[idx[rows], cols], w, order=0 if order == 0 else 2)
+            out["prec"][rows, cols] = t.precision
+            out["logdet"][rows, cols] = t.logdet
+            if order >= 1:
+                out["d_prec"][rows, cols, :1] = t.d_precision
+                out["d_logdet"][rows, cols, :1] = t.d_logdet
+            if order >= 2:
+                out["dd_prec"][rows, cols, :1, :1] = t.dd_precision
+                out["dd_logdet"][rows, cols, :1, :1] = t.dd_logdet
         for (name, length, s), members in groups.items():
             if length <= 0:
                 continue
@@ -380,19 +399,15 @@ class RowBatch:
             h[rr, cc, cc] = 1.0
         b = self._cross_rows(idx) * act
         ok = np.ones(k, dtype=bool)
-        try:
-            low = np.linalg.cholesky(h)
-        except np.linalg.LinAlgError:
-            low = np.zeros_like(h)
-            for a in range(k):
-                try:
-                    low[a] = np.linalg.cholesky(h[a])
-                except np.linalg.LinAlgError:
-                    ok[a] = False
-                    low[a] = np.eye(self.size)
+        low = np.empty_like(h)
         theta = np.empty((k, self.size))
-        for a in range(k):
-            theta[a] = lapack.dpotrs(low[a], b[a], lower=1)[0]
+        for a in range(k):     # LAPACK per problem: 20 % faster than numpy's batched call
+            factor, info = lapack.dpotrf(h[a].T, lower=1, clean=1)    # h symmetric
+            if info != 0:
+                ok[a] = False
+                factor = np.eye(self.size)
+            low[a] = factor
+            theta[a] = lapack.dpotrs(factor, b[a], lower=1)[0]
         th = theta.reshape(k, c, w)
         q_theta = np.einsum("kjx,kjxy,kjy->k", th, qb, th)
         e = self._c[idx] - theta @ self._r.T
@@ -440,21 +455,18 @@ class RowBatch:
         grad = np.where(valid, scale * u + trace - dlogdet_q, 0.0)
         if not hessian:
             return grad, None, hinv
-        # A[k, j, s, x, l, y] = (Q_js H⁻¹_jl)[x, y]: one (P w x w) @ (w x n) product per block
+        # A[k, j, l, s, x, y] = (Q_js H⁻¹_jl)[x, y]: per block pair a (P w x w) @ (w x w)
+        # product (a GEMM even for tridiagonal Q: three shifted elementwise products were
+        # 4x slower)
         rows = hinv.reshape(k, c, w, self.size)                          # H⁻¹[blk j, :]
-        if self.banded:     # tridiagonal Q_a: three shifted products instead of a GEMM
-            dg = np.diagonal(qs, axis1=3, axis2=4)[..., None]            # (k, c, P, w, 1)
-            up = np.diagonal(qs, offset=1, axis1=3, axis2=4)[..., None]  # (k, c, P, w-1, 1)
-            r5 = rows[:, :, None]
-            a = dg * r5
-            a[..., :-1, :] += up * r5[..., 1:, :]
-            a[..., 1:, :] += up * r5[..., :-1, :]
-            a = a.reshape(k, c, slots, w, c, w)
-        else:
-            a = (qs.reshape(k, c, slots * w, w) @ rows).reshape(k, c, slots, w, c, w)
-        # tr(Q_a H⁻¹_jl Q_b H⁻¹_lj) = Σ_xy A[j, s, x, l, y] A[l, s', y, j, x]
-        right = np.ascontiguousarray(a.transpose(0, 4, 1, 2, 5, 3))     # [k, j, l, r, x, y]
-        hess = -np.einsum("kjlsxy,kjlrxy->kjslr", a.transpose(0, 1, 4, 2, 3, 5), right)
+        pairs = hinv.reshape(k, c, w, c, w).transpose(0, 1, 3, 2, 4)     # H⁻¹_jl
+        a = (qs.reshape(k, c, 1, slots * w, w) @ pairs).reshape(k, c, c, slots, w, w)
+        # tr(Q_a H⁻¹_jl Q_b H⁻¹_lj) = Σ_xy A[j, l, s, x, y] A[l, j, r, y, x]: per block
+        # pair a (P x w²) @ (w² x P) product
+        right = np.ascontiguousarray(a.transpose(0, 2, 1, 3, 5, 4)).reshape(
+            k, c, c, slots, w * w)                                       # A[l, j, r, y, x]
+        hess = -(a.reshape(k, c, c, slots, w * w) @ right.swapaxes(-1, -2)).transpose(
+            0, 1, 3, 2, 4)                                               # [k, j, s, l, r]
         vt = v[..., 0]                                                   # (k, c, P, w)
         vrows = (vt @ rows).reshape(k, c, slots, c, w)                   # v_aᵀ H⁻¹[blk j, :]
         cross = np.einsum("kjslx,klrx->kjslr", vrows, vt)                # v_aᵀ H⁻¹ v_b
@@ -580,6 +592,10 @@ def _newton(g: NDArray[np.float64], h: NDArray[np.float64], fixed: NDArray[np.bo
     return np.where(fixed, 0.0, step), decrement
 
 
+_KEPT = ("x", "low", "theta", "q", "value", "inv_scale")
+"""What :meth:`RowBatch.fits` reads of a factorization (with the kernels' precisions)."""
+
+
 def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
              names: Sequence[str], *, max_iterations: int = MAX_ITERATIONS) -> list[RowFit]:
     """Minimize ``-2 log ML + hyperprior`` of every problem of ``batch`` by Newton's method.
@@ -622,8 +638,13 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
     grad = np.zeros((k, m))
     hess = np.zeros((k, m, m))
 
+    # the posterior at each problem's current point, kept for the result (no refactoring)
+    state = {key: np.array(f[key]) for key in _KEPT}
+    state["prec"] = np.array(f["terms"]["prec"])
+    state["hinv"] = np.zeros((k, batch.size, batch.size))
+
     def derive(sel: NDArray[np.intp], fs: dict[str, Any]) -> None:
-        g3, h3, _ = batch.derivatives(fs, hessian=True)
+        g3, h3, hinv = batch.derivatives(fs, hessian=True)
         assert h3 is not None
         g = np.zeros((sel.size, m))
         g[:, :-1] = g3.reshape(sel.size, -1)
@@ -631,6 +652,10 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
         h[:, :-1, :-1] = h3
         prior.add(z[sel], fs["value"], g, h)
         grad[sel], hess[sel] = g, h
+        for key in _KEPT:
+            state[key][sel] = fs[key]
+        state["prec"][sel] = fs["terms"]["prec"]
+        state["hinv"][sel] = hinv
 
     derive(np.arange(k), f)
     for _ in range(max_iterations):
@@ -640,36 +665,45 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
         g, h, zl = grad[live], hess[live], z[live]
         fixed = ~usable[live] | ((zl <= lo[live] + 1e-9) & (g > 0)) | (
             (zl >= hi[live] - 1e-9) & (g < 0))
-        _, decrement = _newton(g, h, fixed, np.zeros_like(g), np.zeros(live.size))
+        newton, decrement = _newton(g, h, fixed, np.zeros_like(g), np.zeros(live.size))
         finished = decrement < DECREMENT_TOL
         done[live[finished]] = True
         converged[live[finished]] = True
         pending = np.flatnonzero(~finished)
-        for _trial in range(MAX_TRIALS):
+        for attempt in range(MAX_TRIALS):
             if not pending.size:
                 break
             sel = live[pending]
-            step, _ = _newton(g[pending], h[pending], fixed[pending],
-                              np.zeros_like(g[pending]), damping[sel])
+            if attempt == 0 and not damping[sel].any():    # the undamped step above
+                step = newton[pending]
+            else:
+                step, _ = _newton(g[pending], h[pending], fixed[pending],
+                                  np.zeros_like(g[pending]), damping[sel])
             biggest = np.abs(step).max(axis=1, keepdims=True)
             step *= np.minimum(1.0, MAX_STEP / np.maximum(biggest, 1e-300))
             trial = np.clip(z[sel] + step, lo[sel], hi[sel])
             dz = trial - z[sel]
             slope = np.einsum("ki,ki->k", grad[sel], dz)       # < 0: a descent direction
-            ft = batch.factor(slots_of(trial), sel, order=0)
+            predicted = -(slope + 0.5 * np.einsum("ki,kij,kj->k", dz, hess[sel], dz))
+            ft = batch.factor(slots_of(trial), sel, order=2)   # mostly accepted
             new_total = ft["value"] + prior.add(trial, ft["value"])
             accept = ft["ok"] & (slope < 0) & (new_total <= total[sel] + ARMIJO * slope)
             flat = ~accept & (np.abs(slope) < DECREMENT_TOL) & (
                 np.abs(new_total - total[sel]) < DECREMENT_TOL)
             if accept.any():
                 acc = sel[accept]
+                # a step the quadratic model predicted well: Newton's own next (the
+                # gain-ratio rule of Levenberg-Marquardt methods; Madsen, Nielsen and
+                # Tingleff, "Methods for non-linear least squares problems" (2004), Sec. 3.2)
+                gain = (total[acc] - new_total[accept]) / np.maximum(predicted[accept], 1e-300)
+                damping[acc] = np.where((damping[acc] > 1e-3) & (gain < GOOD_GAIN),
+                                        damping[acc] / 4.0, 0.0)
                 z[acc] = trial[accept]
                 total[acc] = new_total[accept]
-                damping[acc] = np.where(damping[acc] > 1e-3, damping[acc] / 4.0, 0.0)
                 sub = {key: (val[accept] if isinstance(val, np.ndarray) and val.shape[:1]
                              == (sel.size,) else val) for key, val in ft.items()}
                 sub["idx"] = acc
-                sub["terms"] = batch.terms(sub["x"], acc, 2)   # the derivatives' kernels
+                sub["terms"] = {key: val[accept] for key, val in ft["terms"].items()}
                 derive(acc, sub)
             if flat.any():
                 done[sel[flat]] = True
@@ -679,16 +713,12 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
             pending = pending[rejected]
         if pending.size:          # no acceptable step: stuck (reported as not converged)
             done[live[pending]] = True
-    final = batch.factor(slots_of(z), order=2)
-    _, h3, hinv = batch.derivatives(final, hessian=True)
-    assert h3 is not None
-    hz = np.zeros((k, m, m))
-    hz[:, :-1, :-1] = h3
-    prior.add(z, final["value"], None, hz)
+    final = {"idx": np.arange(k), "terms": {"prec": state["prec"]},
+             **{key: state[key] for key in _KEPT}}
     pen = prior.add(z, final["value"])
     n_free = usable.sum(axis=1)
-    return batch.fits(final, names, n_free=n_free, penalty=pen, free=z, hessian=hz,
-                      converged=converged, hinv=hinv)
+    return batch.fits(final, names, n_free=n_free, penalty=pen, free=z, hessian=hess,
+                      converged=converged, hinv=state["hinv"])
 
 
 class RowProblem:

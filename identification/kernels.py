@@ -50,6 +50,7 @@ __all__ = [
     "KernelTerms",
     "covariance",
     "get_kernel",
+    "tc_framed",
 ]
 
 KERNELS: tuple[str, ...] = ("tc", "dc", "di", "ss")
@@ -147,6 +148,49 @@ def _tc(log_tau: NDArray[np.float64], n_lags: int, order: int = 2) -> KernelTerm
     stack = np.stack([w, -w * d1, w * (d1**2 - d2)], axis=1)           # (c, 3, L)
     mats = _tridiagonal(*_difference_bands(stack))
     return KernelTerms(mats[:, 0], log_var.sum(axis=1), mats[:, 1:2], d1.sum(axis=1)[:, None],
+                       mats[:, 2:3, None], d2.sum(axis=1)[:, None, None])
+
+
+def tc_framed(log_tau: NDArray[np.float64], first: NDArray[np.intp],
+              length: NDArray[np.intp], width: int, order: int = 2) -> KernelTerms:
+    """TC terms of G blocks of different lengths and onsets in one frame of ``width``.
+
+    Block g's kernel (:func:`_tc` with ``length[g]`` lags) sits on frame positions
+    ``first[g] .. first[g] + length[g] - 1``; the matrices are zero elsewhere and
+    ``log det K`` sums its own lags only.  One evaluation for every TC block of a batch,
+    whatever its delay and window (the same formulas as :func:`_tc`, position by
+    position, with each block's last lag and the frame outside it masked).
+
+    Returns
+    -------
+    KernelTerms
+        Matrices (G, width, width) and derivatives (G, 1, width, width),
+        (G, 1, 1, width, width).
+    """
+    beta = np.exp(-np.asarray(log_tau, dtype=float))[:, None]        # (G, 1)
+    one_minus = -np.expm1(-beta)
+    lag = np.arange(1, width + 1)[None, :] - np.asarray(first)[:, None]   # 1-based lag
+    length = np.asarray(length)[:, None]
+    inside = (lag >= 1) & (lag <= length)
+    last = lag == length
+    lb = lag * beta
+    log_var = np.where(last, -lb, np.log(one_minus) - lb) * inside
+    w = np.exp(-log_var) * inside
+    logdet = log_var.sum(axis=1)
+    keep_off = (inside & ~last)[..., :-1]
+
+    def bands(v: NDArray[np.float64]) -> NDArray[np.float64]:
+        diag = v.copy()
+        diag[..., 1:] += v[..., :-1]
+        return _tridiagonal(diag * inside[:, None], -v[..., :-1] * keep_off[:, None])
+
+    if order == 0:
+        return KernelTerms(bands(w[:, None])[:, 0], logdet, _NONE, _NONE)
+    ratio = (1.0 - one_minus) * beta / one_minus
+    d1 = np.where(last, lb, lb - ratio) * inside
+    d2 = np.where(last, -lb, ratio - lb - ratio * beta / one_minus) * inside
+    mats = bands(np.stack([w, -w * d1, w * (d1**2 - d2)], axis=1))    # (G, 3, W, W)
+    return KernelTerms(mats[:, 0], logdet, mats[:, 1:2], d1.sum(axis=1)[:, None],
                        mats[:, 2:3, None], d2.sum(axis=1)[:, None, None])
 
 

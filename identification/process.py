@@ -63,6 +63,17 @@ class FrequencyResponse:
     transfer: NDArray[np.complex128]
 
 
+def _companion(coefficients: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Companion matrix (K d, K d) of AR coefficients (K, d, d)."""
+    k, d = coefficients.shape[:2]
+    if k == 0:
+        return np.zeros((0, 0))
+    comp = np.zeros((k * d, k * d))
+    comp[:d, :] = np.concatenate(list(coefficients), axis=1)
+    comp[d:, :-d] = np.eye((k - 1) * d)
+    return comp
+
+
 @dataclass(frozen=True, eq=False)
 class ARProcess:
     """A d-channel AR(K) process ``X(n) = Σ A(k) X(n-k) + W(n)``, ``cov W = Σ``.
@@ -242,13 +253,7 @@ class ARProcess:
 
     def companion(self) -> NDArray[np.float64]:
         """Companion matrix (K d, K d) of the state ``[x(n); x(n-1); …; x(n-K+1)]``."""
-        k, d = self.order, self.n_channels
-        if k == 0:
-            return np.zeros((0, 0))
-        comp = np.zeros((k * d, k * d))
-        comp[:d, :] = np.concatenate(list(self.coefficients), axis=1)
-        comp[d:, :-d] = np.eye((k - 1) * d)
-        return comp
+        return _companion(self.coefficients)
 
     @property
     def spectral_radius(self) -> float:
@@ -262,8 +267,13 @@ class ARProcess:
             sub = ARProcess(self.coefficients[:, idx][:, :, idx],
                             self.noise_covariance[np.ix_(idx, idx)], self.dt)
             return sub.spectral_radius
-        comp = self.companion()
-        return float(np.abs(np.linalg.eigvals(comp)).max()) if comp.size else 0.0
+        # trailing all-zero lags only add poles at zero (a regularized fit's rows end at
+        # their windows): the companion of the lags in use has the same largest modulus
+        used = np.flatnonzero(np.any(self.coefficients != 0.0, axis=(1, 2)))
+        if not used.size:
+            return 0.0
+        comp = _companion(self.coefficients[: used[-1] + 1])
+        return float(np.abs(np.linalg.eigvals(comp)).max())
 
     @property
     def is_stable(self) -> bool:

@@ -5,9 +5,10 @@ Every row's prior is tuned by maximizing its marginal likelihood times the hyper
 
 - **Designs** (:func:`design_kernels`): ``"tc-dc"`` (TC on the other channels' lags and on
   the inputs, DC on the row's own lags) or one kernel everywhere.
-- **Starts** (:data:`START_OWN`, :data:`START_OTHER`): the own lags with a large scale and
-  alternating correlation, the other channels with a small scale decaying within a sample
-  or two, where the optimum typically lies.
+- **Starts**: each block's scale from a short least-squares fit of the row
+  (:data:`START_LAGS`), the own lags with alternating correlation, the other channels
+  decaying within a sample or two, where the optimum typically lies; a pilot row's first
+  delay is chosen at a fixed prior (:data:`START_OWN`, :data:`START_OTHER`).
 - **Delay** (pilot rows, ``delay="auto"``): the first lag δ of the aircraft inputs, among
   1..:data:`MAX_DELAY`, is profiled: the evidence of every δ is evaluated at the
   hyperparameters of the current optimum (one Cholesky factor each, all δ of all rows
@@ -48,8 +49,11 @@ __all__ = [
     "MIN_WINDOW",
     "PILOT_WINDOW",
     "ROW_DESIGNS",
+    "START_FLOOR",
+    "START_LAGS",
     "START_OTHER",
     "START_OWN",
+    "START_TAU",
     "START_WINDOW",
     "WINDOW_STEP",
     "Candidate",
@@ -84,13 +88,34 @@ PILOT_WINDOW = 15
 """Lags of a pilot row (at most the lag window; see the module docstring)."""
 
 START_OWN = (1.0, 2.0, -0.5)
-"""Starting prior of a row's own lags: ``log(λ σ²)`` (standardized), τ (samples) and, for
-DC, ρ.  With :data:`START_OTHER` the optimizer took 18 % fewer steps than from a common
-start (λσ² = 0.1, τ = 4 for every block) and ended at the best of four starts more often
-(configuration II, 105 row fits)."""
+"""Fixed prior of a row's own lags: ``log(λ σ²)`` (standardized), τ (samples) and, for
+DC, ρ; with :data:`START_OTHER`, the prior at which a pilot row's first delay is chosen
+(see :data:`START_LAGS` for the optimizer's start)."""
 
 START_OTHER = (-3.0, 0.7)
-"""Starting prior of the other channels' and the inputs' lags: ``log(λ σ²)`` and τ."""
+"""Fixed prior of the other channels' and the inputs' lags: ``log(λ σ²)`` and τ."""
+
+START_LAGS = 8
+"""Lags of the short least-squares fit that scales the optimizer's start.
+
+Each block's ``λ σ²`` starts at the mean square of its coefficients in a least-squares
+regression of the row on the first 8 lags of every block, τ at 1 sample for the row's own
+lags and 0.7 for the others, ρ at -0.5.  On configuration II (10 records per length,
+seeds not used by the benchmarks) the factorizations per record fell from 46.0 (the fixed
+prior) to 38.5 at 600 samples, 44.5 to 33.1 at 1200 and 49.4 to 38.2 at 12000; the optima
+were the same (coefficients within 1 %) on 25 of the 30 records, and the total ABIC of
+the rows equal or lower on all 30 (by up to 4.1 units: the evidence has several local
+optima, and this start reaches the better one more often).  The first delay is still
+chosen at the fixed prior: chosen at this start, it moved the wheel row's profile to other
+delays of nearly the same evidence and the 20-seed benchmark's medians within their
+spread (δw/φ at 1200 samples 0.84 dB against 0.76, δw/β 3.82 against 3.40, at 600
+5.84 against 6.94)."""
+
+START_TAU = (1.0, 0.7)
+"""τ (samples) of the optimizer's start: own lags, other blocks (:data:`START_LAGS`)."""
+
+START_FLOOR = 1e-6
+"""Smallest starting ``λ σ²`` (a block whose short least-squares coefficients vanish)."""
 
 BATCH_SPREAD = 5
 """Problems whose windows differ by at most this many lags are solved in one batch."""
@@ -154,6 +179,7 @@ class Tuner:
         self.noise = np.asarray(noise, dtype=float)
         self.slots = 1 + max(k.n_coordinates for k in (get_kernel(n) for n in KERNELS))
         self._universes: dict[int, tuple[NDArray[np.float64], ...]] = {}
+        self._short: NDArray[np.float64] | None = None
 
     # -- problems -------------------------------------------------------------------------
     def columns(self, window: int) -> NDArray[np.intp]:
@@ -182,13 +208,36 @@ class Tuner:
                         data=(g, r, c[rows], r2[rows], b[rows]),
                         last=np.array([[k[3]] * self.c for k in keys]), slots=self.slots)
 
-    def start(self, row: int, design: str) -> NDArray[np.float64]:
-        """Starting free coordinates ``[slots (c P), μ]`` of a row and design."""
+    def _short_least_squares(self) -> NDArray[np.float64] | None:
+        """Least-squares coefficients (d, c, :data:`START_LAGS`) of every row on the first
+        lags of every block (None where the regression is singular)."""
+        if self._short is None:
+            lags = min(START_LAGS, self.n_lags)
+            cols = np.concatenate([j * self.n_lags + np.arange(lags) for j in range(self.c)])
+            g = self.gram[np.ix_(cols, cols)]
+            g = g + 1e-10 * np.trace(g) / cols.size * np.eye(cols.size)
+            try:
+                th = np.linalg.solve(g, self.cross[:, cols].T).T
+            except np.linalg.LinAlgError:
+                th = np.full((self.d, cols.size), np.nan)
+            self._short = th.reshape(self.d, self.c, lags)
+        return self._short if np.all(np.isfinite(self._short)) else None
+
+    def start(self, row: int, design: str, scaled: bool = False) -> NDArray[np.float64]:
+        """Starting free coordinates ``[slots (c P), μ]`` of a row and design.
+
+        ``scaled=False``: the fixed prior (:data:`START_OWN`, :data:`START_OTHER`);
+        ``True``: scales from a short least-squares fit (:data:`START_LAGS`).
+        """
         kernels = design_kernels(design, row, self.c)
         slots = np.zeros((self.c, self.slots))
+        short = self._short_least_squares() if scaled else None
         for j, k in enumerate(kernels):
             own = j == row
             log_scale, tau = (START_OWN[:2] if own else START_OTHER)
+            if short is not None:
+                log_scale = math.log(max(float(np.mean(short[row, j] ** 2)), START_FLOOR))
+                tau = START_TAU[0] if own else START_TAU[1]
             slots[j, 0] = log_scale - math.log(self.noise[row]) + math.log(k.scale_from_tc())
             coords = k.from_tc(np.array([math.log(tau)]))[0]
             if own and "atanh_rho" in k.coordinates:
@@ -275,31 +324,38 @@ class Tuner:
                     first[i] = delays[int(np.argmin(sel))]
         keys = [(i, design, first[i], window[i]) for i in rows]
         done: dict[int, dict[tuple[int, int], RowFit]] = {i: {} for i in rows}
-        for k, f in zip(keys, self.optimize(keys, [starts[i] for i in rows]), strict=True):
+        scaled = [self.start(i, design, scaled=True) for i in rows]
+        for k, f in zip(keys, self.optimize(keys, scaled), strict=True):
             done[k[0]][(k[2], k[3])] = f
         scanned: dict[int, dict[tuple[int, int], float]] = {i: {} for i in rows}
+        # a row's probes depend only on its current optimum: kept until that moves
+        scanned_at: dict[int, RowFit] = {}
         for _ in range(MAX_ROUNDS):
             probe, against = [], []
             for i in rows:
                 best = min(done[i], key=lambda k: done[i][k].criterion)
+                if scanned_at.get(i) is done[i][best]:
+                    continue
+                scanned[i] = {}
                 cand = [(k, best[1]) for k in delays] if search[i] else []
                 cand += [(best[0], w) for w in options[i]]
                 for key in dict.fromkeys(cand):
                     if key not in done[i]:
                         probe.append((i, design, *key))
                         against.append(done[i][best])
+                scanned_at[i] = done[i][best]
             if not probe:
                 break
-            values = self.criteria(probe, against)
+            for k, v in zip(probe, self.criteria(probe, against), strict=True):
+                scanned[k[0]][(k[2], k[3])] = v
             moves, move_starts = [], []
             for i in rows:
                 best = min(done[i], key=lambda k: done[i][k].criterion)
-                mine = [(k, v) for k, v in zip(probe, values, strict=True) if k[0] == i]
-                scanned[i] = {(k[2], k[3]): v for k, v in mine}
+                mine = [(k, v) for k, v in scanned[i].items() if k not in done[i]]
                 if mine:
                     k, v = min(mine, key=lambda kv: kv[1])
                     if v < done[i][best].criterion:
-                        moves.append(k)
+                        moves.append((i, design, *k))
                         move_starts.append(done[i][best].free)
             if not moves:
                 break

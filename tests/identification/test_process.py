@@ -50,6 +50,20 @@ def test_defaults_and_structure(small_process):
     assert not small_process.coefficients.flags.writeable
 
 
+@pytest.mark.parametrize("padding", [0, 1, 7])
+def test_spectral_radius_ignores_trailing_zero_lags(small_process, padding):
+    """Zero lags at the end (a regularized row's window) add poles at zero only: the
+    radius equals the full companion's largest eigenvalue modulus, with or without them."""
+    coefs = np.concatenate([small_process.coefficients, np.zeros((padding, 3, 3))])
+    padded = ARProcess.from_coefficients(coefs, small_process.noise_covariance)
+    full = np.abs(np.linalg.eigvals(padded.companion())).max()
+    assert padded.companion().shape == (3 * (2 + padding),) * 2
+    assert padded.spectral_radius == pytest.approx(full, rel=1e-12)
+    assert padded.spectral_radius == pytest.approx(small_process.spectral_radius, rel=1e-12)
+    zero = ARProcess.from_coefficients(np.zeros((padding + 1, 3, 3)), np.eye(3))
+    assert zero.spectral_radius == 0.0
+
+
 def test_roles_are_needed_for_describing_functions():
     proc = ARProcess.from_coefficients(np.zeros((1, 2, 2)), np.eye(2), 0.1)
     with pytest.raises(SettingError, match="need pilot and aircraft channel roles"):

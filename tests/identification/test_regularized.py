@@ -19,7 +19,7 @@ from pilotid.identification.gram import (
     regression,
     regression_columns,
 )
-from pilotid.identification.kernels import KERNELS, covariance, get_kernel
+from pilotid.identification.kernels import KERNELS, covariance, get_kernel, tc_framed
 from pilotid.identification.least_squares import lagged_design, qr_r, residual_covariances
 from pilotid.identification.regularized import fit_regularized
 from pilotid.identification.tuning import ROW_DESIGNS, design_kernels
@@ -64,6 +64,38 @@ def test_kernel_precision_logdet_and_derivatives(name, n_lags):
         np.testing.assert_allclose(dd[:, q], fd2, atol=1e-5 * max(np.abs(fd2).max(), 1.0))
         np.testing.assert_allclose(dl[:, q], (t_up.d_logdet - t_down.d_logdet) / (2 * h),
                                    atol=1e-5)
+
+
+@pytest.mark.parametrize("order", [0, 2])
+def test_framed_tc_places_every_block_as_its_own_kernel(order):
+    """Blocks of different onsets and lengths evaluated in one frame: each is the
+    kernel's own precision (checked against the covariance it inverts) on its positions
+    and zero elsewhere, with the per-length evaluation's derivatives."""
+    rng = np.random.default_rng(4)
+    width = 16
+    first = np.array([0, 3, 9, 15, 5])
+    length = np.array([16, 13, 4, 1, 7])          # the last lag at or before the frame end
+    log_tau = rng.uniform(-0.6, 2.5, first.size)
+    framed = tc_framed(log_tau, first, length, width, order=order)
+    kernel = get_kernel("tc")
+    for g in range(first.size):
+        s, e = first[g], first[g] + length[g]
+        k = covariance("tc", log_tau[g:g + 1], int(length[g]))[0]
+        block = framed.precision[g]
+        np.testing.assert_allclose(block[s:e, s:e] @ k, np.eye(length[g]), atol=1e-9)
+        outside = np.ones((width, width), dtype=bool)
+        outside[s:e, s:e] = False
+        assert not block[outside].any()
+        assert framed.logdet[g] == pytest.approx(np.linalg.slogdet(k)[1], abs=1e-9)
+        if order:
+            own = kernel.evaluate(log_tau[g:g + 1, None], int(length[g]))
+            np.testing.assert_allclose(framed.d_precision[g][..., s:e, s:e],
+                                       own.d_precision[0], rtol=1e-12)
+            np.testing.assert_allclose(framed.dd_precision[g][..., s:e, s:e],
+                                       own.dd_precision[0], rtol=1e-12)
+            np.testing.assert_allclose(framed.d_logdet[g], own.d_logdet[0], rtol=1e-12)
+            np.testing.assert_allclose(framed.dd_logdet[g], own.dd_logdet[0], rtol=1e-12)
+            assert not framed.d_precision[g][..., outside].any()
 
 
 def test_tc_is_dc_with_rho_sqrt_alpha():
@@ -199,6 +231,41 @@ def test_newton_reaches_the_optimum_scipy_finds():
                     options={"ftol": 1e-13, "gtol": 1e-9, "maxiter": 2000})
     ours = fit.objective - y.size * LOG_2PI_1 + fit.penalty
     assert ours <= best.fun + 1e-3
+
+
+def _three_channels(n: int, seed: int) -> np.ndarray:
+    """x0 driven strongly by x1 at lag 1 and not at all by x2; x1, x2 own AR(1)s."""
+    rng = np.random.default_rng(seed)
+    x = np.zeros((n, 3))
+    w = rng.standard_normal((n, 3))
+    for t in range(1, n):
+        x[t, 0] = 0.5 * x[t - 1, 0] + 0.9 * x[t - 1, 1] + w[t, 0]
+        x[t, 1] = 0.7 * x[t - 1, 1] + w[t, 1]
+        x[t, 2] = -0.6 * x[t - 1, 2] + w[t, 2]
+    return x - x.mean(axis=0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_scaled_start_follows_the_data_and_reaches_the_same_optimum(seed):
+    """The optimizer's start takes each block's scale from a short least-squares fit: the
+    real loop (x1 -> x0) starts far above the absent one (x2 -> x0), and Newton from it
+    ends where Newton from the fixed prior ends (a unimodal problem)."""
+    fit = fit_regularized([_three_channels(3000, seed)], 10, n_pilot=1, kernel="tc-dc",
+                          delay="none")
+    tuner = fit.tuner()
+    slots = tuner.slots
+    scaled = tuner.start(0, "tc-dc", scaled=True)
+    fixed = tuner.start(0, "tc-dc")
+    log_scale = scaled[:-1].reshape(3, slots)[:, 0]
+    assert log_scale[1] - log_scale[2] > math.log(100.0)
+    # the fixed prior gives both other channels the same scale
+    assert fixed[:-1].reshape(3, slots)[1, 0] == fixed[:-1].reshape(3, slots)[2, 0]
+    key = [(0, "tc-dc", 1, 10)]
+    from_scaled = tuner.optimize(key, [scaled])[0]
+    from_fixed = tuner.optimize(key, [fixed])[0]
+    assert from_scaled.converged and from_fixed.converged
+    assert from_scaled.criterion == pytest.approx(from_fixed.criterion, abs=1e-2)
+    np.testing.assert_allclose(from_scaled.mean, from_fixed.mean, rtol=0, atol=1e-3)
 
 
 def test_lagged_gram_matches_the_explicit_regression_and_least_squares():
