@@ -553,6 +553,32 @@ def _check_forcing_varies(blocks: Sequence[np.ndarray], forcing: Sequence[str],
         )
 
 
+GRAM_SCREEN = 1e-8
+"""A channel whose least-squares one-step variance from the lagged Gram matrix is at least
+this fraction of its variance at every order has an innovation of its own; below it the
+QR fit decides (:data:`~pilotid.identification.checks.SINGULAR_TOLERANCE` is 1e-10).  The
+Gram route's rounding error is of order ``n² ε ≈ 5e-12`` in that ratio for a
+155-column regression of standardized channels, so the screen cannot pass a channel the
+QR would call deterministic."""
+
+
+def _screened_sigmas(segments: Sequence[np.ndarray], max_order: int, variances: np.ndarray,
+                     candidates: Sequence[int]) -> np.ndarray | None:
+    """Least-squares innovation covariances of orders 0..max_order from the lagged Gram
+    matrix, or None when a candidate channel's ratio falls below :data:`GRAM_SCREEN`
+    (then the Householder QR of the design is needed: its residuals keep their accuracy
+    where the normal equations' do not)."""
+    from pilotid.identification.gram import lagged_gram, least_squares_sigmas
+
+    scales = np.sqrt(variances)
+    blocks, n_rows = lagged_gram([s / scales for s in segments], max_order)
+    sigmas = least_squares_sigmas(blocks, max_order, n_rows)
+    ratio = np.diagonal(sigmas, axis1=-2, axis2=-1)[:, list(candidates)]
+    if not np.all(np.isfinite(ratio)) or ratio.min(initial=np.inf) < GRAM_SCREEN:
+        return None
+    return sigmas * np.outer(scales, scales)
+
+
 def _fit_regularized(
     records: Sequence[Record], settings: Settings, segments: Sequence[np.ndarray],
     means: np.ndarray, variances: np.ndarray, inputs: Sequence[np.ndarray] | None = None,
@@ -571,8 +597,12 @@ def _fit_regularized(
     forcing = _forcing_of(records) if inputs is not None else ()
     names = (*pilot, *aircraft)
     ls_rows = sum(s.shape[0] for s in segments) - len(segments) * settings.max_order
-    ls = residual_covariances(
-        qr_r(lagged_design(segments, settings.max_order), overwrite=True), len(names), ls_rows)
+    ls = _screened_sigmas(segments, settings.max_order, variances, [names.index(a)
+                                                                    for a in aircraft])
+    if ls is None:     # some aircraft channel may have no innovation: the exact QR decides
+        ls = residual_covariances(
+            qr_r(lagged_design(segments, settings.max_order), overwrite=True), len(names),
+            ls_rows)
     found = deterministic_channels(ls, variances, names, aircraft)
     n_pilot = len(pilot)
     fit = fit_regularized(

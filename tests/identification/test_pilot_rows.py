@@ -129,3 +129,32 @@ def test_pilot_rows_bands_cover_the_truth_and_validate_reports_them() -> None:
     assert 0.8 <= mag <= 0.98 and 0.8 <= phase <= 0.98
     width_db, width_deg = np.median(widths, axis=0)
     assert width_db < 1.0 and width_deg < 8.0
+
+
+def test_the_gram_screen_agrees_with_the_qr_and_leaves_deterministic_records_to_it() -> None:
+    """The regularized method screens for channels without innovation with the lagged
+    Gram matrix: on a record with innovations its covariances are the QR fit's; on the
+    deterministic one it declines (the QR decides, and the pilot-rows fit follows)."""
+    from pilotid.identification.autocov import demean
+    from pilotid.identification.estimator import _screened_sigmas
+    from pilotid.identification.least_squares import lagged_design, qr_r, residual_covariances
+
+    def both(rec: Record) -> tuple[np.ndarray | None, np.ndarray]:
+        segments, _ = demean([rec.columns(("u", "e"))])
+        variances = np.diag(segments[0].T @ segments[0] / segments[0].shape[0])
+        rows = segments[0].shape[0] - 30
+        exact = residual_covariances(qr_r(lagged_design(segments, 30)), 2, rows)
+        return _screened_sigmas(segments, 30, variances, [1]), exact
+
+    rec = _record(0)
+    stochastic = dataclasses.replace(rec, data=rec.data + np.column_stack(
+        [np.zeros(N), 0.1 * np.random.default_rng(5).standard_normal(N), np.zeros((N, 2))]))
+    screened, exact = both(stochastic)
+    assert screened is not None
+    np.testing.assert_allclose(screened, exact, rtol=1e-8, atol=0)
+    screened, exact = both(rec)
+    assert screened is None
+    assert np.diagonal(exact, axis1=1, axis2=2)[:, 1].min() < 1e-10 * exact[0, 1, 1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IdentificationWarning)
+        assert identify(rec, method="regularized", forcing="none").pilot_rows_only
