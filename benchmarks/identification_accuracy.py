@@ -28,10 +28,12 @@ README's Validation table is this script's output.
 
 Usage::
 
-    python benchmarks/identification_accuracy.py                 # 20 seeds (an hour or more)
-    python benchmarks/identification_accuracy.py --quick         # 3 seeds, 3 lengths
+    python benchmarks/identification_accuracy.py                  # 20 seeds, 600-24000
+    python benchmarks/identification_accuracy.py --quick          # 3 seeds, 3 lengths
     python benchmarks/identification_accuracy.py --seeds 5 --lengths 1200,12000
-    python benchmarks/identification_accuracy.py --json out.json # also write every number
+    python benchmarks/identification_accuracy.py --json out.json  # also write every number
+
+The full run took 95 s on the 2-core machine (2 workers).
 
 A rerun with the same settings resumes from ``--out`` (finished chunks are skipped); other
 settings need another ``--out`` (or ``--force``, which replaces the old results).

@@ -15,8 +15,10 @@ Each measurement runs in a child process, twice:
   (:mod:`pilotid.identification.threads`), statsmodels does not;
 - **tuned**: those variables set to 1 for both sides (``make test``'s setting).
 
-Each timing is the best of several repeats (as many calls per repeat as fill 0.2 s, and
-repeats and throughput records cut to a time budget for slow methods); other processes on
+Each timing, statsmodels' included, is the best of several repeats (as many calls per
+repeat as fill 0.2 s, and repeats and throughput records cut to a time budget for slow
+methods; statsmodels once had fewer repeats than pilotid, which a busy machine turned into a
+larger ratio); other processes on
 the machine inflate all of them alike, which is why the ratios, not the times, are the
 result.
 
@@ -106,7 +108,7 @@ def measure(records: int, repeats: int) -> dict[str, object]:
             model = VAR(centred)
             return model.fit(model.select_order(MAX_ORDER, trend="n").aic, trend="n")
 
-        out["statsmodels_s"] = best_time(baseline, max(3, repeats // 2), 1)
+        out["statsmodels_s"] = best_time(baseline, repeats)   # the methods' own rule
     for method in METHODS:
         try:
             out["methods"][method] = best_time(lambda m=method: pipeline(recs[0], m), repeats)
