@@ -15,12 +15,12 @@ Each measurement runs in a child process, twice:
   (:mod:`pilotid.identification.threads`), statsmodels does not;
 - **tuned**: those variables set to 1 for both sides (``make test``'s setting).
 
-Each timing, statsmodels' included, is the best of several repeats (as many calls per
-repeat as fill 0.2 s, and repeats and throughput records cut to a time budget for slow
-methods; statsmodels once had fewer repeats than pilotid, which a busy machine turned into a
-larger ratio); other processes on
-the machine inflate all of them alike, which is why the ratios, not the times, are the
-result.
+Each timing is the best over rounds that time statsmodels and every method in turn (as
+many calls per round as fill 0.2 s; rounds and throughput records cut to a time budget),
+so a busy moment of the machine slows the baseline and the methods of its round alike: on
+this 2-core machine, whose load from elsewhere comes and goes, timing them one after the
+other gave regularized-to-statsmodels ratios from 1.4x to 7.9x in eight runs of one hour.
+The ratios, not the times, are the result.
 
 Run: ``python benchmarks/identify_speed.py [--records 1000] [--repeats 7]``.
 """
@@ -52,23 +52,29 @@ BUDGET_S = 20.0
 repeats and records, so every method in METHODS is timed within minutes)."""
 
 
-def best_time(func: Callable[[], object], repeats: int, number: int | None = None) -> float:
-    """Best mean time of ``number`` calls over ``repeats`` repeats, seconds.
+def interleaved_best(funcs: dict[str, Callable[[], object]], repeats: int
+                     ) -> dict[str, float]:
+    """Best mean time of each function, seconds, over ``repeats`` rounds that time them in
+    turn (a busy moment of the machine slows every function of its round alike).
 
-    ``number=None`` takes as many calls as fill 0.2 s; repeats are cut to the budget.
+    Each function gets as many calls per round as fill 0.2 s; rounds stop once they have
+    used :data:`BUDGET_S` per function.
     """
-    start = time.perf_counter()
-    func()
-    once = time.perf_counter() - start
-    if number is None:
-        number = max(1, int(0.2 / max(once, 1e-9)))
-    repeats = max(1, min(repeats, int(BUDGET_S / max(number * once, 1e-9))))
-    best = float("inf")
-    for _ in range(repeats):
+    numbers = {}
+    for name, func in funcs.items():
         start = time.perf_counter()
-        for _ in range(number):
-            func()
-        best = min(best, (time.perf_counter() - start) / number)
+        func()
+        numbers[name] = max(1, int(0.2 / max(time.perf_counter() - start, 1e-9)))
+    best = dict.fromkeys(funcs, float("inf"))
+    begun = time.perf_counter()
+    for _ in range(repeats):
+        for name, func in funcs.items():
+            start = time.perf_counter()
+            for _ in range(numbers[name]):
+                func()
+            best[name] = min(best[name], (time.perf_counter() - start) / numbers[name])
+        if time.perf_counter() - begun > BUDGET_S * len(funcs):
+            break
     return best
 
 
@@ -97,6 +103,7 @@ def measure(records: int, repeats: int) -> dict[str, object]:
         return res.order
 
     out: dict[str, object] = {"methods": {}, "throughput": {}, "errors": {}}
+    funcs: dict[str, Callable[[], object]] = {}
     try:
         from statsmodels.tsa.api import VAR
     except ModuleNotFoundError:
@@ -108,20 +115,27 @@ def measure(records: int, repeats: int) -> dict[str, object]:
             model = VAR(centred)
             return model.fit(model.select_order(MAX_ORDER, trend="n").aic, trend="n")
 
-        out["statsmodels_s"] = best_time(baseline, repeats)   # the methods' own rule
+        funcs["statsmodels"] = baseline
     for method in METHODS:
         try:
-            out["methods"][method] = best_time(lambda m=method: pipeline(recs[0], m), repeats)
-            start = time.perf_counter()
-            orders = []
-            for r in recs:  # every record, or as many as the budget allows
-                orders.append(pipeline(r, method))
-                if time.perf_counter() - start > BUDGET_S:
-                    break
-            out["throughput"][method] = [time.perf_counter() - start, len(orders),
-                                         min(orders), max(orders)]
+            pipeline(recs[0], method)
         except Exception as exc:  # a method that cannot run this record is reported, not fatal
             out["errors"][method] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+        else:
+            funcs[method] = lambda m=method: pipeline(recs[0], m)
+    best = interleaved_best(funcs, repeats)
+    if "statsmodels" in best:
+        out["statsmodels_s"] = best.pop("statsmodels")
+    out["methods"] = best
+    for method in best:
+        start = time.perf_counter()
+        orders = []
+        for r in recs:  # every record, or as many as the budget allows
+            orders.append(pipeline(r, method))
+            if time.perf_counter() - start > BUDGET_S:
+                break
+        out["throughput"][method] = [time.perf_counter() - start, len(orders),
+                                     min(orders), max(orders)]
     return out
 
 
@@ -166,7 +180,7 @@ def report(name: str, result: dict[str, object], records: int) -> list[tuple[str
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--records", type=int, default=1000, help="records for the throughput")
-    parser.add_argument("--repeats", type=int, default=7, help="repeats of each timing")
+    parser.add_argument("--repeats", type=int, default=15, help="rounds of the timings")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
