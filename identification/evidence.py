@@ -46,7 +46,8 @@ and a one-step error 1e-4 of its variance).
 coordinates (``log λ``, ``log τ``, ``atanh ρ``) with box bounds, the Hessian's
 eigenvalues taken in absolute value (a saddle's negative curvature still gives a descent
 direction), a Levenberg-Marquardt damping that makes every accepted step decrease the
-criterion (Armijo's condition), and a capped step; it stops when the predicted decrease
+criterion (Armijo's condition) and is dropped after a step the quadratic model predicted
+well (:data:`GOOD_GAIN`), and a capped step; it stops when the predicted decrease
 ``½ gᵀ |H|⁻¹ g`` of ``-2 log ML`` falls below :data:`DECREMENT_TOL`.  A quasi-Newton
 method (L-BFGS-B) took 45-85 evaluations per row on configuration II, this 4-15.  A
 Gaussian hyperprior on the log scales, ``log λ_j ~ N(μ, s²)`` with μ free, adds
