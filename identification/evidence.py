@@ -457,8 +457,8 @@ class RowBatch:
         if not hessian:
             return grad, None, hinv
         # A[k, j, l, s, x, y] = (Q_js H⁻¹_jl)[x, y]: per block pair a (P w x w) @ (w x w)
-        # product (a GEMM even for tridiagonal Q: three shifted elementwise products were
-        # 4x slower)
+        # product (a GEMM even for tridiagonal Q: the three-band form made this method
+        # take 2.9 ms instead of 2.0 for five rows of 100 coefficients)
         rows = hinv.reshape(k, c, w, self.size)                          # H⁻¹[blk j, :]
         pairs = hinv.reshape(k, c, w, c, w).transpose(0, 1, 3, 2, 4)     # H⁻¹_jl
         a = (qs.reshape(k, c, 1, slots * w, w) @ pairs).reshape(k, c, c, slots, w, w)
