@@ -114,13 +114,6 @@ def _tridiagonal(diag: NDArray[np.float64], off: NDArray[np.float64]) -> NDArray
     return out.reshape(*diag.shape, n)
 
 
-def _difference_bands(w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Bands of ``Σ_m w_m (g_m - g_{m+1})²`` (last term ``w_L g_L²``), w of shape (..., L)."""
-    diag = w.copy()
-    diag[..., 1:] += w[..., :-1]
-    return diag, -w[..., :-1]
-
-
 def _tc(log_tau: NDArray[np.float64], n_lags: int, order: int = 2) -> KernelTerms:
     """TC kernel: tridiagonal precision from ``v_m = g_m - g_{m+1}``.
 
@@ -128,27 +121,11 @@ def _tc(log_tau: NDArray[np.float64], n_lags: int, order: int = 2) -> KernelTerm
     with ``u = log τ``: ``d log var_m/du = m β - α β/(1 - α)`` and
     ``d² log var_m/du² = -m β - α β²/(1 - α)² + α β/(1 - α)`` (``L β`` and ``-L β`` for
     the last).  The precision is linear in ``w = 1/var``, so its derivatives are the
-    difference matrices of ``∂w = -w D₁`` and ``∂²w = w (D₁² - D₂)``.
+    difference matrices of ``∂w = -w D₁`` and ``∂²w = w (D₁² - D₂)``.  One frame per
+    channel of :func:`tc_framed`.
     """
-    beta = np.exp(-np.asarray(log_tau, dtype=float))[:, None]        # (c, 1)
-    one_minus = -np.expm1(-beta)                                       # 1 - α
-    lags = np.arange(1, n_lags + 1)
-    lb = lags * beta
-    log_var = np.log(one_minus) - lb
-    log_var[:, -1] = -lb[:, -1]
-    w = np.exp(-log_var)
-    if order == 0:
-        return KernelTerms(_tridiagonal(*_difference_bands(w)), log_var.sum(axis=1), _NONE,
-                           _NONE)
-    ratio = (1.0 - one_minus) * beta / one_minus
-    d1 = lb - ratio
-    d2 = ratio - lb - ratio * beta / one_minus
-    d1[:, -1] = lb[:, -1]
-    d2[:, -1] = -lb[:, -1]
-    stack = np.stack([w, -w * d1, w * (d1**2 - d2)], axis=1)           # (c, 3, L)
-    mats = _tridiagonal(*_difference_bands(stack))
-    return KernelTerms(mats[:, 0], log_var.sum(axis=1), mats[:, 1:2], d1.sum(axis=1)[:, None],
-                       mats[:, 2:3, None], d2.sum(axis=1)[:, None, None])
+    c = np.shape(log_tau)[0]
+    return tc_framed(log_tau, np.zeros(c, dtype=np.intp), np.full(c, n_lags), n_lags, order)
 
 
 def tc_framed(log_tau: NDArray[np.float64], first: NDArray[np.intp],
@@ -321,11 +298,6 @@ class Kernel:
 
     name: str
     coordinates: tuple[str, ...]
-
-    @property
-    def tridiagonal(self) -> bool:
-        """Whether the precision (and its derivatives) is tridiagonal (TC, DC, DI)."""
-        return self.name != "ss"
 
     @property
     def n_coordinates(self) -> int:
