@@ -33,7 +33,7 @@ Usage::
     python benchmarks/identification_accuracy.py --seeds 5 --lengths 1200,12000
     python benchmarks/identification_accuracy.py --json out.json  # also write every number
 
-The full run took 95 s on the 2-core machine (2 workers).
+The full run took 96 s on the 2-core machine (2 workers).
 
 A rerun with the same settings resumes from ``--out`` (finished chunks are skipped); other
 settings need another ``--out`` (or ``--force``, which replaces the old results).

@@ -45,9 +45,18 @@ and a one-step error 1e-4 of its variance).
 **Optimizer.**  Newton's method with the exact Hessian (:func:`optimize`) in log
 coordinates (``log λ``, ``log τ``, ``atanh ρ``) with box bounds, the Hessian's
 eigenvalues taken in absolute value (a saddle's negative curvature still gives a descent
-direction), a Levenberg-Marquardt damping that makes every accepted step decrease the
-criterion (Armijo's condition) and is dropped after a step the quadratic model predicted
-well (:data:`GOOD_GAIN`), and a capped step; it stops when the predicted decrease
+direction), and a trust radius on the step: the Newton step is shortened to the radius
+(largest change of one log coordinate), every accepted step decreases the criterion
+(Armijo's condition), a rejected step quarters the radius, and the radius grows again
+after steps the quadratic model predicted well (:data:`GOOD_GAIN`, :data:`POOR_GAIN`;
+the radius update of trust-region methods, Nocedal and Wright, "Numerical Optimization"
+(2006), Algorithm 4.1).  The radius is kept from one iteration to the next: along the
+flat direction that raises all of a row's scales together the quadratic model can ask
+for steps of 6-9 units where 2 already overshoot, and a Levenberg-Marquardt damping that
+was dropped after each short good step had the long step rejected again at every
+iteration (on configuration II, 16 records of 1200 samples, 24.4 batched evaluations
+per record with that damping, 22.3 with the radius, the rows' evidence equal or
+higher).  It stops when the predicted decrease
 ``½ gᵀ |H|⁻¹ g`` of ``-2 log ML`` falls below :data:`DECREMENT_TOL`.  A quasi-Newton
 method (L-BFGS-B) took 45-85 evaluations per row on configuration II, this 4-15.  A
 Gaussian hyperprior on the log scales, ``log λ_j ~ N(μ, s²)`` with μ free, adds
@@ -89,18 +98,24 @@ MAX_ITERATIONS = 60
 """Newton iterations per problem (a fit from a warm start takes 2-5)."""
 
 MAX_STEP = 2.0
-"""Largest change of one log coordinate in one step (a factor e² ≈ 7.4)."""
+"""Largest trust radius: change of one log coordinate in one step (a factor e² ≈ 7.4)."""
 
 MAX_TRIALS = 30
-"""Damped trial steps per iteration before a problem is declared stuck."""
+"""Trial steps per iteration before a problem is declared stuck."""
+
+SHRINK = 0.25
+"""A rejected step sets the radius to this share of its length."""
 
 ARMIJO = 1e-4
 """Sufficient decrease of an accepted step: at least this share of the directional
 derivative times the step (Nocedal and Wright, "Numerical Optimization", Eq. 3.4)."""
 
 GOOD_GAIN = 0.75
-"""An accepted damped step whose actual decrease is at least this share of the quadratic
-model's prediction drops the damping altogether (otherwise it is divided by 4)."""
+"""An accepted step that reached the radius and whose actual decrease is at least this
+share of the quadratic model's prediction doubles the radius (up to :data:`MAX_STEP`)."""
+
+POOR_GAIN = 0.25
+"""An accepted step whose decrease is below this share of the prediction halves it."""
 
 LOG_2PI_1 = 1.0 + math.log(2.0 * math.pi)
 """``1 + log 2π``: the constant per row of the profiled ``-2 log ML``."""
@@ -394,9 +409,10 @@ class RowBatch:
         h5[:, blocks, :, blocks, :] += qb.transpose(1, 0, 2, 3)
         act = self.active[idx]
         off = ~act
-        if off.any():
-            h *= (act[:, :, None] & act[:, None, :])
+        if off.any():     # inactive positions: decoupled unit coordinates
             rr, cc = np.nonzero(off)
+            h[rr, cc, :] = 0.0
+            h[rr, :, cc] = 0.0
             h[rr, cc, cc] = 1.0
         b = self._cross_rows(idx) * act
         ok = np.ones(k, dtype=bool)
@@ -568,18 +584,17 @@ class _Prior:
         return pen
 
 
-def _newton(g: NDArray[np.float64], h: NDArray[np.float64], fixed: NDArray[np.bool_],
-            rhs_shift: NDArray[np.float64], damping: NDArray[np.float64]
+def _newton(g: NDArray[np.float64], h: NDArray[np.float64], fixed: NDArray[np.bool_]
             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Newton step of the free coordinates (k, m) and the Newton decrement (k,).
 
-    Solves ``(|H_FF| + damping) Δ_F = -(g_F + shift_F)`` in coordinates scaled by
-    ``√|diag H|``, with |·| the eigenvalues' absolute values (a saddle's negative curvature
-    becomes positive: the step still descends).  Fixed coordinates get no step.
+    Solves ``|H_FF| Δ_F = -g_F`` in coordinates scaled by ``√|diag H|``, with |·| the
+    eigenvalues' absolute values (a saddle's negative curvature becomes positive: the step
+    still descends).  Fixed coordinates get no step.
     """
     m = g.shape[1]
     keep = ~fixed
-    rhs = np.where(fixed, 0.0, g + rhs_shift)
+    rhs = np.where(fixed, 0.0, g)
     hf = h * (keep[:, :, None] & keep[:, None, :])
     hf[:, np.arange(m), np.arange(m)] += fixed
     sc = np.sqrt(np.clip(np.abs(np.diagonal(hf, axis1=1, axis2=2)), 1e-8, None))
@@ -589,7 +604,7 @@ def _newton(g: NDArray[np.float64], h: NDArray[np.float64], fixed: NDArray[np.bo
     w = np.maximum(w, 1e-8 * np.maximum(w.max(axis=1, keepdims=True), 1e-300))
     proj = np.einsum("kij,ki->kj", v, rhs / sc)
     decrement = 0.5 * np.sum(proj**2 / w, axis=1)
-    step = -np.einsum("kij,kj->ki", v, proj / (w + damping[:, None])) / sc
+    step = -np.einsum("kij,kj->ki", v, proj / w) / sc
     return np.where(fixed, 0.0, step), decrement
 
 
@@ -633,7 +648,7 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
     if not f["ok"].all():
         raise FloatingPointError("a start lies outside the domain of the likelihood")
     total = f["value"] + prior.add(z, f["value"])
-    damping = np.zeros(k)
+    radius = np.full(k, MAX_STEP)
     done = np.zeros(k, dtype=bool)
     converged = np.zeros(k, dtype=bool)
     grad = np.zeros((k, m))
@@ -666,22 +681,18 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
         g, h, zl = grad[live], hess[live], z[live]
         fixed = ~usable[live] | ((zl <= lo[live] + 1e-9) & (g > 0)) | (
             (zl >= hi[live] - 1e-9) & (g < 0))
-        newton, decrement = _newton(g, h, fixed, np.zeros_like(g), np.zeros(live.size))
+        newton, decrement = _newton(g, h, fixed)
         finished = decrement < DECREMENT_TOL
         done[live[finished]] = True
         converged[live[finished]] = True
         pending = np.flatnonzero(~finished)
-        for attempt in range(MAX_TRIALS):
+        for _ in range(MAX_TRIALS):
             if not pending.size:
                 break
             sel = live[pending]
-            if attempt == 0 and not damping[sel].any():    # the undamped step above
-                step = newton[pending]
-            else:
-                step, _ = _newton(g[pending], h[pending], fixed[pending],
-                                  np.zeros_like(g[pending]), damping[sel])
+            step = newton[pending]
             biggest = np.abs(step).max(axis=1, keepdims=True)
-            step *= np.minimum(1.0, MAX_STEP / np.maximum(biggest, 1e-300))
+            step = step * np.minimum(1.0, radius[sel][:, None] / np.maximum(biggest, 1e-300))
             trial = np.clip(z[sel] + step, lo[sel], hi[sel])
             dz = trial - z[sel]
             slope = np.einsum("ki,ki->k", grad[sel], dz)       # < 0: a descent direction
@@ -693,12 +704,12 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
                 np.abs(new_total - total[sel]) < DECREMENT_TOL)
             if accept.any():
                 acc = sel[accept]
-                # a step the quadratic model predicted well: Newton's own next (the
-                # gain-ratio rule of Levenberg-Marquardt methods; Madsen, Nielsen and
-                # Tingleff, "Methods for non-linear least squares problems" (2004), Sec. 3.2)
+                # the radius update by the gain ratio (actual over predicted decrease)
                 gain = (total[acc] - new_total[accept]) / np.maximum(predicted[accept], 1e-300)
-                damping[acc] = np.where((damping[acc] > 1e-3) & (gain < GOOD_GAIN),
-                                        damping[acc] / 4.0, 0.0)
+                size = np.abs(dz[accept]).max(axis=1)
+                grow = (gain > GOOD_GAIN) & (size >= 0.99 * radius[acc])
+                radius[acc] = np.where(grow, np.minimum(2.0 * radius[acc], MAX_STEP),
+                                       np.where(gain < POOR_GAIN, 0.5 * size, radius[acc]))
                 z[acc] = trial[accept]
                 total[acc] = new_total[accept]
                 sub = {key: (val[accept] if isinstance(val, np.ndarray) and val.shape[:1]
@@ -710,7 +721,7 @@ def optimize(batch: RowBatch, start: NDArray[np.float64], spread: float | None,
                 done[sel[flat]] = True
                 converged[sel[flat]] = True
             rejected = ~accept & ~flat
-            damping[sel[rejected]] = np.maximum(4.0 * damping[sel[rejected]], 1.0)
+            radius[sel[rejected]] = SHRINK * np.abs(dz[rejected]).max(axis=1)
             pending = pending[rejected]
         if pending.size:          # no acceptable step: stuck (reported as not converged)
             done[live[pending]] = True

@@ -79,7 +79,7 @@ from pilotid.identification.errors import SettingError
 from pilotid.identification.evidence import RowBatch, RowFit
 from pilotid.identification.gram import lagged_gram, least_squares_sigmas, regression_columns
 from pilotid.identification.posterior import CoefficientPosterior
-from pilotid.identification.threads import SINGLE_THREAD_FLOPS, blas_threads
+from pilotid.identification.threads import blas_threads
 from pilotid.identification.tuning import (
     MAX_DELAY,
     ROW_DESIGNS,
@@ -475,9 +475,9 @@ def fit_regularized(
         raise SettingError("an exogenous input is identically zero; leave it out")
     series = [s / scales for s in segments] if not inputs else [
         np.hstack([s / scales, u / input_scales]) for s, u in zip(segments, inputs, strict=True)]
-    # one BLAS thread for the small dense work (unless a caller limited it already)
-    width = (d + m) * (n_lags + 1)
-    with blas_threads(0 if n_total * width**2 >= SINGLE_THREAD_FLOPS else math.inf):
+    # one BLAS thread for the tuning's small dense work (rows of at most (d + m) L
+    # coefficients, whatever the record length): several threads made it 2.5x slower
+    with blas_threads(0):
         blocks, n_rows = lagged_gram(series, n_lags)
         gram, cross = regression_columns(blocks, d)
         yy = np.diag(blocks[0, 0])[:d].copy()

@@ -6,9 +6,12 @@ Every row's prior is tuned by maximizing its marginal likelihood times the hyper
 - **Designs** (:func:`design_kernels`): ``"tc-dc"`` (TC on the other channels' lags and on
   the inputs, DC on the row's own lags) or one kernel everywhere.
 - **Starts**: each block's scale from a short least-squares fit of the row
-  (:data:`START_LAGS`), the own lags with alternating correlation, the other channels
-  decaying within a sample or two, where the optimum typically lies; a pilot row's first
-  delay is chosen at a fixed prior (:data:`START_OWN`, :data:`START_OTHER`).
+  (:data:`START_LAGS`; with a hyperprior, no lower than :data:`START_SPREADS` of its
+  standard deviations below the row's mean), the own lags with alternating correlation,
+  the other channels decaying within a sample or two, where the optimum typically lies; a
+  pilot row's first delay is the one of highest evidence at that start (a row whose short
+  regression is singular starts at the fixed prior :data:`START_OWN`,
+  :data:`START_OTHER`).
 - **Delay** (pilot rows, ``delay="auto"``): the first lag δ of the aircraft inputs, among
   1..:data:`MAX_DELAY`, is profiled: the evidence of every δ is evaluated at the
   hyperparameters of the current optimum (one Cholesky factor each, all δ of all rows
@@ -53,6 +56,7 @@ __all__ = [
     "START_LAGS",
     "START_OTHER",
     "START_OWN",
+    "START_SPREADS",
     "START_TAU",
     "START_WINDOW",
     "WINDOW_STEP",
@@ -89,8 +93,8 @@ PILOT_WINDOW = 15
 
 START_OWN = (1.0, 2.0, -0.5)
 """Fixed prior of a row's own lags: ``log(λ σ²)`` (standardized), τ (samples) and, for
-DC, ρ; with :data:`START_OTHER`, the prior at which a pilot row's first delay is chosen
-(see :data:`START_LAGS` for the optimizer's start)."""
+DC, ρ; with :data:`START_OTHER`, the start of a row whose short least-squares regression
+(:data:`START_LAGS`) is singular."""
 
 START_OTHER = (-3.0, 0.7)
 """Fixed prior of the other channels' and the inputs' lags: ``log(λ σ²)`` and τ."""
@@ -105,11 +109,17 @@ seeds not used by the benchmarks) the factorizations per record fell from 46.0 (
 prior) to 38.5 at 600 samples, 44.5 to 33.1 at 1200 and 49.4 to 38.2 at 12000; the optima
 were the same (coefficients within 1 %) on 25 of the 30 records, and the total ABIC of
 the rows equal or lower on all 30 (by up to 4.1 units: the evidence has several local
-optima, and this start reaches the better one more often).  The first delay is still
-chosen at the fixed prior: chosen at this start, it moved the wheel row's profile to other
-delays of nearly the same evidence and the 20-seed benchmark's medians within their
-spread (δw/φ at 1200 samples 0.84 dB against 0.76, δw/β 3.82 against 3.40, at 600
-5.84 against 6.94)."""
+optima, and this start reaches the better one more often).
+
+A pilot row's first delay is chosen at this start too (it was chosen at the fixed prior,
+whose best delay, 1 or 2 samples, the optimum then left for 3 or 4, at the cost of a
+second optimization): the batched evaluations per record fell by 27 % at 600 samples,
+25 % at 1200 and 15 % at 6000 (16, 16 and 4 records of the lateral example process); 13
+of the 136 rows ended at another optimum, 8 of them of higher evidence, 5 lower (by up
+to 10.4 units), the total ABIC 4.6 and 9.8 units lower at 600 and 1200; on the 60-seed
+accuracy benchmark (600, 1200, 12000 samples) every loop's median error moved within its
+bootstrap interval (δw/φ 1.38 → 1.41, 0.68 → 0.64, 0.41 → 0.40 dB; δw/β 6.10 → 5.71,
+3.87 → 3.66, 1.83 → 1.99)."""
 
 START_TAU = (1.0, 0.7)
 """τ (samples) of the optimizer's start: own lags, other blocks (:data:`START_LAGS`)."""
@@ -117,8 +127,25 @@ START_TAU = (1.0, 0.7)
 START_FLOOR = 1e-6
 """Smallest starting ``λ σ²`` (a block whose short least-squares coefficients vanish)."""
 
-BATCH_SPREAD = 5
-"""Problems whose windows differ by at most this many lags are solved in one batch."""
+START_SPREADS = 2.0
+"""With a hyperprior, no starting ``log λ`` lies more than this many of its standard
+deviations below the row's mean starting ``log λ``.
+
+The short least-squares coefficients of a weak block are tiny (``log λ`` 5-7 below the
+others on configuration II), but the hyperprior ties every block's scale to the row's
+common value, and at the optimum such blocks sit 1-2 standard deviations below it: raised
+to 2 below, the start saved 3 % of the batched evaluations at 600 samples, 5 % at 1200
+and 11 % at 6000 (16, 16 and 4 records of the lateral example process), every row's
+evidence equal or higher (by up to 9.6 units on one 600-sample record)."""
+
+BATCH_SPREAD = 0
+"""Problems whose windows differ by at most this many lags are solved in one batch.
+
+0: one batch per window.  With 5, a pilot row's 15 lags were padded to the aircraft rows'
+20 in the first optimization, and the wheel row, which takes the most Newton steps, went
+on alone at the padded size: one batch per window was 4 % faster (43.5-45.2 against
+44.4-47.8 ms per record, 12 records of 1200 samples of the lateral example process,
+four alternating runs; identical results)."""
 
 MAX_ROUNDS = 12
 """Profile rounds at most (a delay or window moves once or twice in practice)."""
@@ -243,6 +270,9 @@ class Tuner:
             if own and "atanh_rho" in k.coordinates:
                 coords[k.coordinates.index("atanh_rho")] = math.atanh(START_OWN[2])
             slots[j, 1:1 + k.n_coordinates] = coords
+        if short is not None and self.spread is not None:
+            floor = float(slots[:, 0].mean()) - START_SPREADS * self.spread
+            slots[:, 0] = np.maximum(slots[:, 0], floor)
         return np.concatenate([slots.ravel(), [float(slots[:, 0].mean())]])
 
     # -- batched work ----------------------------------------------------------------------
@@ -309,8 +339,8 @@ class Tuner:
         window = {i: pilot_w if i < self.n_pilot else start_w for i in rows}
         options = {i: [pilot_w] if i < self.n_pilot else wins for i in rows}
         fixed = {i: 1 if (delay == "auto" or i >= self.n_pilot) else int(delay) for i in rows}
-        starts = {i: self.start(i, design) for i in rows}
-        # first delay: the highest evidence at the starting prior
+        starts = {i: self.start(i, design, scaled=True) for i in rows}
+        # first delay: the highest evidence at the optimizer's start
         first = dict(fixed)
         probe = [(i, design, k, window[i]) for i in rows if search[i] for k in delays]
         if probe:
@@ -324,12 +354,15 @@ class Tuner:
                     first[i] = delays[int(np.argmin(sel))]
         keys = [(i, design, first[i], window[i]) for i in rows]
         done: dict[int, dict[tuple[int, int], RowFit]] = {i: {} for i in rows}
-        scaled = [self.start(i, design, scaled=True) for i in rows]
-        for k, f in zip(keys, self.optimize(keys, scaled), strict=True):
+        for k, f in zip(keys, self.optimize(keys, [starts[i] for i in rows]), strict=True):
             done[k[0]][(k[2], k[3])] = f
         scanned: dict[int, dict[tuple[int, int], float]] = {i: {} for i in rows}
-        # a row's probes depend only on its current optimum: kept until that moves
+        # a row's probes depend only on its current optimum: kept until that moves; a
+        # probe's value only on its problem and the hyperparameters it is evaluated at
+        # (an optimum that moved to another window without changing them, as a window
+        # move that converges at once, keeps the values of its other windows)
         scanned_at: dict[int, RowFit] = {}
+        evaluated: dict[tuple[int, tuple[int, int]], tuple[bytes, float]] = {}
         for _ in range(MAX_ROUNDS):
             probe, against = [], []
             for i in rows:
@@ -337,17 +370,23 @@ class Tuner:
                 if scanned_at.get(i) is done[i][best]:
                     continue
                 scanned[i] = {}
+                at = done[i][best].free.tobytes()
                 cand = [(k, best[1]) for k in delays] if search[i] else []
                 cand += [(best[0], w) for w in options[i]]
                 for key in dict.fromkeys(cand):
-                    if key not in done[i]:
+                    if key in done[i]:
+                        continue
+                    known = evaluated.get((i, key))
+                    if known is not None and known[0] == at:
+                        scanned[i][key] = known[1]
+                    else:
                         probe.append((i, design, *key))
                         against.append(done[i][best])
                 scanned_at[i] = done[i][best]
-            if not probe:
-                break
-            for k, v in zip(probe, self.criteria(probe, against), strict=True):
+            values = self.criteria(probe, against) if probe else []
+            for k, f, v in zip(probe, against, values, strict=True):
                 scanned[k[0]][(k[2], k[3])] = v
+                evaluated[(k[0], (k[2], k[3]))] = (f.free.tobytes(), float(v))
             moves, move_starts = [], []
             for i in rows:
                 best = min(done[i], key=lambda k: done[i][k].criterion)

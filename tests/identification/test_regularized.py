@@ -12,7 +12,7 @@ import pytest
 from scipy.optimize import minimize
 
 from pilotid.identification import ARProcess, SettingError, identify
-from pilotid.identification.evidence import LOG_2PI_1, RowBatch, RowProblem
+from pilotid.identification.evidence import DECREMENT_TOL, LOG_2PI_1, RowBatch, RowProblem
 from pilotid.identification.gram import (
     lagged_gram,
     least_squares_sigmas,
@@ -22,7 +22,7 @@ from pilotid.identification.gram import (
 from pilotid.identification.kernels import KERNELS, covariance, get_kernel, tc_framed
 from pilotid.identification.least_squares import lagged_design, qr_r, residual_covariances
 from pilotid.identification.regularized import fit_regularized
-from pilotid.identification.tuning import ROW_DESIGNS, design_kernels
+from pilotid.identification.tuning import ROW_DESIGNS, START_SPREADS, design_kernels
 
 
 def _blocks(c: int, n_lags: int, first: list[int]) -> list[np.ndarray]:
@@ -203,7 +203,13 @@ def test_a_batch_gives_every_problem_its_own_value_and_gradient():
         assert not grad[a][:, mine.shape[1]:].any()
 
 
-def test_newton_reaches_the_optimum_scipy_finds():
+@pytest.mark.parametrize("start_scale, start_tau", [(0.0, 1.0), (-8.0, 1.0), (8.0, -0.6)])
+def test_newton_reaches_the_optimum_scipy_finds(start_scale, start_tau):
+    """From the prior's middle and from starts far out (every scale e^8 too small or too
+    large, where the first Newton steps overshoot and the trust radius must shrink), the
+    optimizer ends at least as low as L-BFGS-B run to tight tolerances, within its stopping
+    rule (a predicted further decrease below DECREMENT_TOL; from far out the last steps'
+    quadratic model is less exact, so three times that)."""
     rng = np.random.default_rng(3)
     c, n_lags = 3, 6
     phi, y = _regression_problem(rng, n=150, c=c, n_lags=n_lags)
@@ -211,7 +217,7 @@ def test_newton_reaches_the_optimum_scipy_finds():
                          _blocks(c, n_lags, [1] * c))
     kernels = [get_kernel("dc")] * c
     spread = 1.0
-    start = np.concatenate([np.zeros(c), np.tile([1.0, 0.2], c)])
+    start = np.concatenate([np.full(c, start_scale), np.tile([start_tau, 0.2], c)])
     fit = problem.optimize(kernels, start, spread)
     assert fit.converged and fit.n_free == 2 * c + c + 1
 
@@ -226,11 +232,11 @@ def test_newton_reaches_the_optimum_scipy_finds():
                             grad[c:]])
         return value + dev @ dev, g
 
-    best = minimize(total, np.concatenate([start[:c], [0.0], start[c:]]), jac=True,
-                    method="L-BFGS-B", bounds=bounds,
+    best = minimize(total, np.concatenate([np.zeros(c), [0.0], np.tile([1.0, 0.2], c)]),
+                    jac=True, method="L-BFGS-B", bounds=bounds,
                     options={"ftol": 1e-13, "gtol": 1e-9, "maxiter": 2000})
     ours = fit.objective - y.size * LOG_2PI_1 + fit.penalty
-    assert ours <= best.fun + 1e-3
+    assert ours <= best.fun + (1.0 if start_scale == 0.0 else 3.0) * DECREMENT_TOL
 
 
 def _three_channels(n: int, seed: int) -> np.ndarray:
@@ -248,8 +254,10 @@ def _three_channels(n: int, seed: int) -> np.ndarray:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_scaled_start_follows_the_data_and_reaches_the_same_optimum(seed):
     """The optimizer's start takes each block's scale from a short least-squares fit: the
-    real loop (x1 -> x0) starts far above the absent one (x2 -> x0), and Newton from it
-    ends where Newton from the fixed prior ends (a unimodal problem)."""
+    real loop (x1 -> x0) starts far above the absent one (x2 -> x0); with the hyperprior
+    no scale starts more than START_SPREADS of its standard deviations below the row's
+    mean; and Newton from it ends where Newton from the fixed prior ends (a unimodal
+    problem)."""
     fit = fit_regularized([_three_channels(3000, seed)], 10, n_pilot=1, kernel="tc-dc",
                           delay="none")
     tuner = fit.tuner()
@@ -257,7 +265,14 @@ def test_the_scaled_start_follows_the_data_and_reaches_the_same_optimum(seed):
     scaled = tuner.start(0, "tc-dc", scaled=True)
     fixed = tuner.start(0, "tc-dc")
     log_scale = scaled[:-1].reshape(3, slots)[:, 0]
-    assert log_scale[1] - log_scale[2] > math.log(100.0)
+    spread, tuner.spread = tuner.spread, None
+    raw = tuner.start(0, "tc-dc", scaled=True)[:-1].reshape(3, slots)[:, 0]
+    tuner.spread = spread
+    assert raw[1] - raw[2] > math.log(100.0)
+    floor = raw.mean() - START_SPREADS * spread
+    assert raw[2] < floor
+    np.testing.assert_allclose(log_scale, np.maximum(raw, floor), rtol=0, atol=1e-12)
+    assert log_scale[1] > log_scale[2]
     # the fixed prior gives both other channels the same scale
     assert fixed[:-1].reshape(3, slots)[1, 0] == fixed[:-1].reshape(3, slots)[2, 0]
     key = [(0, "tc-dc", 1, 10)]
@@ -472,3 +487,28 @@ def test_unstable_fit_warns():
     with pytest.warns(UserWarning, match="regularized model is unstable"):
         res = identify(record, method="regularized", lag_window=4, delay="none")
     assert not res.process.is_stable
+
+
+def test_the_tuning_runs_on_one_blas_thread_whatever_the_caller_set(monkeypatch):
+    """A direct call of fit_regularized with BLAS on two threads tunes on one: the rows'
+    matrices are small whatever the record length, and two threads made the tuning 2.5x
+    slower on two cores."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from pilotid.identification import tuning
+
+    seen: list[set[int]] = []
+    original = tuning.Tuner.tune
+
+    def tune(self, *args, **kwargs):
+        seen.append({i["num_threads"] for i in threadpoolctl.threadpool_info()
+                     if i["user_api"] == "blas"})
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(tuning.Tuner, "tune", tune)
+    with threadpoolctl.threadpool_limits(2, user_api="blas"):
+        outside = {i["num_threads"] for i in threadpoolctl.threadpool_info()
+                   if i["user_api"] == "blas"}
+        fit_regularized([_three_channels(400, 0)], 5, n_pilot=1, delay="none")
+    assert seen and all(s == {1} for s in seen)
+    if outside != {2}:
+        pytest.skip(f"BLAS would not take two threads here ({outside})")
