@@ -1,7 +1,8 @@
 """Speed of the AR identifier against statsmodels, in a plain process and a tuned one.
 
-On a 5-channel, 1200-sample record (the paper's data window) the full pipeline is timed
-for every method in ``pilotid.identification.METHODS``: orders 0..30 by AIC, the fit,
+On 5-channel, 1200-sample records (the paper's data window; the mean over
+:data:`TIMED_RECORDS` fixed records) the full pipeline is timed for every method in
+``pilotid.identification.METHODS``: orders 0..30 by AIC, the fit,
 spectra, relative power contributions and both sets of describing functions on 256
 frequencies, no bands.  The baseline is statsmodels' ``VAR.select_order(30)`` plus
 ``VAR.fit`` of the selected order (which computes no frequency-domain quantity at all),
@@ -45,6 +46,11 @@ METHOD_TARGETS = {"regularized": (4.0, 10.0)}
 """Per-method (target, goal) where they differ from the least-squares ones: the regularized
 fit is asked to be at least 4x faster than statsmodels, 10x as its target."""
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+TIMED_RECORDS, TIMED_SEED = 5, 1
+"""The timings run over these records, simulated apart from the throughput's (so that
+``--records`` does not change them), and report the mean per record: one record's time
+depends on its optimizer path (the regularized fit took 41-44 ms on one record, 45-48 ms
+on another)."""
 
 
 BUDGET_S = 20.0
@@ -86,12 +92,14 @@ def measure(records: int, repeats: int) -> dict[str, object]:
 
     warnings.simplefilter("ignore")
     process = lateral_closed_loop()
-    batch = simulate_batch(process, N_SAMPLES, records, np.random.default_rng(0))
-    recs = [
-        Record(data=x, channels=process.channels, dt=process.dt, pilot=process.pilot,
-               aircraft=process.aircraft)
-        for x in batch
-    ]
+
+    def as_records(batch: np.ndarray) -> list[Record]:
+        return [Record(data=x, channels=process.channels, dt=process.dt,
+                       pilot=process.pilot, aircraft=process.aircraft) for x in batch]
+
+    recs = as_records(simulate_batch(process, N_SAMPLES, records, np.random.default_rng(0)))
+    timed = as_records(simulate_batch(process, N_SAMPLES, TIMED_RECORDS,
+                                      np.random.default_rng(TIMED_SEED)))
 
     def pipeline(record: Record, method: str) -> int:
         res = identify(record, method=method, criterion="aic", max_order=MAX_ORDER,
@@ -109,21 +117,23 @@ def measure(records: int, repeats: int) -> dict[str, object]:
     except ModuleNotFoundError:
         out["statsmodels_s"] = None
     else:
-        centred = recs[0].data - recs[0].data.mean(axis=0)
+        centred = [r.data - r.data.mean(axis=0) for r in timed]
 
         def baseline() -> object:
-            model = VAR(centred)
-            return model.fit(model.select_order(MAX_ORDER, trend="n").aic, trend="n")
+            for x in centred:
+                model = VAR(x)
+                model.fit(model.select_order(MAX_ORDER, trend="n").aic, trend="n")
+            return None
 
         funcs["statsmodels"] = baseline
     for method in METHODS:
         try:
-            pipeline(recs[0], method)
+            pipeline(timed[0], method)
         except Exception as exc:  # a method that cannot run this record is reported, not fatal
             out["errors"][method] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
         else:
-            funcs[method] = lambda m=method: pipeline(recs[0], m)
-    best = interleaved_best(funcs, repeats)
+            funcs[method] = lambda m=method: [pipeline(r, m) for r in timed]
+    best = {name: t / TIMED_RECORDS for name, t in interleaved_best(funcs, repeats).items()}
     if "statsmodels" in best:
         out["statsmodels_s"] = best.pop("statsmodels")
     out["methods"] = best
