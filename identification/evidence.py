@@ -54,7 +54,8 @@ the radius update of trust-region methods, Nocedal and Wright, "Numerical Optimi
 flat direction that raises all of a row's scales together the quadratic model can ask
 for steps of 6-9 units where 2 already overshoot, and a Levenberg-Marquardt damping that
 was dropped after each short good step had the long step rejected again at every
-iteration (on configuration II, 16 records of 1200 samples, 24.4 batched evaluations
+iteration (16 records of 1200 samples of the lateral example process,
+:func:`~pilotid.identification.examples.lateral_closed_loop`: 24.4 batched evaluations
 per record with that damping, 22.3 with the radius, the rows' evidence equal or
 higher).  It stops when the predicted decrease
 ``½ gᵀ |H|⁻¹ g`` of ``-2 log ML`` falls below :data:`DECREMENT_TOL`.  A quasi-Newton

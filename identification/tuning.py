@@ -132,7 +132,7 @@ START_SPREADS = 2.0
 deviations below the row's mean starting ``log λ``.
 
 The short least-squares coefficients of a weak block are tiny (``log λ`` 5-7 below the
-others on configuration II), but the hyperprior ties every block's scale to the row's
+others on the lateral example process), but the hyperprior ties every block's scale to the row's
 common value, and at the optimum such blocks sit 1-2 standard deviations below it: raised
 to 2 below, the start saved 3 % of the batched evaluations at 600 samples, 5 % at 1200
 and 11 % at 6000 (16, 16 and 4 records of the lateral example process), every row's
