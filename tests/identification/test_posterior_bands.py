@@ -163,3 +163,23 @@ def test_posterior_of_a_mixture_draws_every_component(small_process):
     first = draws[:, 0, 0, 0] / (fit.scales[0] / fit.scales[0])
     high = first > (row.mean[0] + 5.0)
     assert 0.4 < high.mean() < 0.6
+
+
+def test_posterior_bands_are_drawn_on_one_blas_thread(regularized, monkeypatch):
+    """Whatever BLAS the caller left on: the draws are small dense work (one thread was
+    1.4x faster on two cores)."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from pilotid.identification import posterior
+
+    seen: list[set[int]] = []
+    original = posterior.posterior_bands
+
+    def spy(*args, **kwargs):
+        seen.append({i["num_threads"] for i in threadpoolctl.threadpool_info()
+                     if i["user_api"] == "blas"})
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(posterior, "posterior_bands", spy)
+    with threadpoolctl.threadpool_limits(2, user_api="blas"):
+        regularized.bands(OMEGA, n_bootstrap=40, seed=5)
+    assert seen == [{1}]
