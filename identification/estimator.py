@@ -83,8 +83,8 @@ from pilotid.identification.results import ARResults, record_fields
 from pilotid.identification.threads import blas_threads
 from pilotid.identification.yule_walker import whittle
 
-__all__ = ["DEFAULT_LAG_SPAN_S", "DEFAULT_MAX_ORDER", "METHODS", "ARIdentifier", "Settings",
-           "default_max_order"]
+__all__ = ["DEFAULT_LAG_SPAN_S", "DEFAULT_MAX_ORDER", "HUMAN_DELAY_S", "METHODS", "ARIdentifier",
+           "Settings", "default_max_order", "short_delay_search_note"]
 
 METHODS: tuple[str, ...] = ("least-squares", "yule-walker", "regularized")
 """Fitting methods."""
@@ -96,6 +96,32 @@ default spans :data:`DEFAULT_LAG_SPAN_S` (:func:`default_max_order`)."""
 DEFAULT_LAG_SPAN_S = 1.0
 """Time the default search's lags span, s: a human operator's effective delay (0.2-0.3 s)
 and its equalization fit in it at any sampling rate (100 lags at 100 Hz)."""
+
+
+HUMAN_DELAY_S = 0.3
+"""Longest effective delay of a human operator the regularized pilot rows are expected to
+cover (0.2-0.3 s, as for :data:`DEFAULT_LAG_SPAN_S`): at a step shorter than
+``HUMAN_DELAY_S / MAX_DELAY`` (0.03 s) their delay search ends before it, and the fit warns
+(:func:`short_delay_search_note`)."""
+
+
+def short_delay_search_note(dt: float, lag_window: int) -> str | None:
+    """The warning of a regularized fit whose pilot rows' delay search ends before
+    :data:`HUMAN_DELAY_S` at this step, or None."""
+    from pilotid.identification.tuning import MAX_DELAY, PILOT_WINDOW
+
+    delays = min(MAX_DELAY, PILOT_WINDOW, int(lag_window))
+    lags = min(PILOT_WINDOW, int(lag_window))
+    if delays * float(dt) >= HUMAN_DELAY_S:
+        return None
+    return (
+        f"at dt = {dt:g} s the regularized pilot rows search delays up to {delays} samples "
+        f"({delays * dt:.2f} s) and take {lags} lags ({lags * dt:.2f} s), less than a human "
+        f"operator's effective delay of 0.2-0.3 s: their describing functions approximate "
+        f"the delay within that window; least squares' default search spans "
+        f"{DEFAULT_LAG_SPAN_S:g} s at any step, or resample the record to a step of about "
+        f"0.05 s for the regularized method"
+    )
 
 
 def default_max_order(dt: float | None) -> int:
@@ -633,6 +659,10 @@ def _fit_regularized(
     notes = []
     if found:
         notes.append(pilot_rows_note(found, forcing))
+    short = (short_delay_search_note(records[0].dt, settings.lag_window)
+             if settings.delay == "auto" and n_pilot and records[0].dt else None)
+    if short:
+        notes.append(short)
     if not process.is_stable and not found:
         notes.append(
             f"the regularized model is unstable (largest pole modulus "

@@ -512,3 +512,23 @@ def test_the_tuning_runs_on_one_blas_thread_whatever_the_caller_set(monkeypatch)
     assert seen and all(s == {1} for s in seen)
     if outside != {2}:
         pytest.skip(f"BLAS would not take two threads here ({outside})")
+
+
+@pytest.mark.parametrize("dt, warns", [(0.01, True), (0.02, True), (0.052, False)])
+def test_a_delay_search_shorter_than_a_human_delay_warns(dt, warns):
+    """The pilot rows search delays up to MAX_DELAY samples: at 100 or 50 Hz that ends
+    before a human operator's 0.2-0.3 s, and the fit says so; at the approach's 0.052 s
+    (0.52 s) it does not.  A fixed delay is the user's choice and does not warn."""
+    process = ARProcess.from_coefficients(
+        [[[0.5, 0.3], [0.0, 0.7]]], np.eye(2), dt, channels=["p", "a"], pilot=["p"],
+        aircraft=["a"])
+    record = process.simulate(600, seed=1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        identify(record, method="regularized", lag_window=15)
+        identify(record, method="regularized", lag_window=15, delay=2)
+    short = [w for w in caught if "search delays up to" in str(w.message)]
+    assert len(short) == (1 if warns else 0)
+    if warns:
+        assert f"at dt = {dt:g} s" in str(short[0].message)
+        assert f"({10 * dt:.2f} s)" in str(short[0].message)
