@@ -115,7 +115,7 @@ A pilot row's first delay is chosen at this start too (it was chosen at the fixe
 whose best delay, 1 or 2 samples, the optimum then left for 3 or 4, at the cost of a
 second optimization): the batched evaluations per record fell by 27 % at 600 samples,
 25 % at 1200 and 15 % at 6000 (16, 16 and 4 records of the lateral example process); 13
-of the 136 rows ended at another optimum, 8 of them of higher evidence, 5 lower (by up
+of the 140 rows ended at another optimum, 8 of them of higher evidence, 5 lower (by up
 to 10.4 units), the total ABIC 4.6 and 9.8 units lower at 600 and 1200; on the 60-seed
 accuracy benchmark (600, 1200, 12000 samples) every loop's median error moved within its
 bootstrap interval (δw/φ 1.38 → 1.41, 0.68 → 0.64, 0.41 → 0.40 dB; δw/β 6.10 → 5.71,
