@@ -48,6 +48,7 @@ from pilotid.identification import spectral
 from pilotid.identification.errors import SettingError
 from pilotid.identification.evidence import RowFit
 from pilotid.identification.process import ARProcess
+from pilotid.identification.threads import blas_threads
 from pilotid.identification.uncertainty import Bands, _intervals, _response_bands
 
 __all__ = ["CHUNK", "POSTERIOR_METHOD", "CoefficientPosterior", "posterior_bands"]
@@ -204,28 +205,31 @@ def posterior_bands(
     omega = np.asarray(omega_rad_s, dtype=float)
     rng = np.random.default_rng(seed)
     n_draws = int(n_draws)
-    coefs = posterior.draw_coefficients(n_draws, rng)
-    pilot, aircraft = process.indices(process.pilot), process.indices(process.aircraft)
-    # a fit of some rows (the pilot rows) gives bands of Y_π only (NaN for G_c and spectra)
-    complete = len(posterior.fitted) == posterior.n_channels
-    if not complete and not set(pilot) <= set(posterior.fitted):
-        raise SettingError("posterior bands of Y_π need every pilot row fitted")
-    factors = np.linalg.cholesky(posterior.draw_sigma(n_draws, rng)) if complete else None
-    f = omega.size
-    y = np.empty((n_draws, f, len(pilot), len(aircraft)), dtype=complex)
-    g = np.full((n_draws, f, len(aircraft), len(pilot)), np.nan, dtype=complex)
-    power = np.full((n_draws, f, posterior.n_channels), np.nan)
-    if not complete:
-        coefs = np.nan_to_num(coefs, nan=0.0)   # the rows not fitted do not enter Y_π
-    for start in range(0, n_draws, CHUNK):
-        part = slice(start, min(start + CHUNK, n_draws))
-        poly = spectral.ar_polynomial(coefs[part], omega, process.dt)
-        y[part] = spectral.pilot_frf(poly, pilot, aircraft)
-        if factors is not None:
-            g[part] = spectral.aircraft_frf(poly, pilot, aircraft)
-            # P_ii = dt Σ_kl H_ik Σ_kl H̄_il = dt ‖(H C)_i‖² with Σ = C Cᵀ (Eq. 15's diagonal)
-            weighted = spectral.transfer_matrix(poly) @ factors[part][:, None]
-            power[part] = process.dt * np.sum(np.abs(weighted) ** 2, axis=-1)
+    # draws of rows of at most (d + m) L coefficients, whatever the record length: one
+    # BLAS thread made the bands 1.4x faster on two cores (224 against 310-319 ms)
+    with blas_threads(0):
+        coefs = posterior.draw_coefficients(n_draws, rng)
+        pilot, aircraft = process.indices(process.pilot), process.indices(process.aircraft)
+        # a fit of some rows (the pilot rows) gives bands of Y_π only (NaN for G_c and spectra)
+        complete = len(posterior.fitted) == posterior.n_channels
+        if not complete and not set(pilot) <= set(posterior.fitted):
+            raise SettingError("posterior bands of Y_π need every pilot row fitted")
+        factors = np.linalg.cholesky(posterior.draw_sigma(n_draws, rng)) if complete else None
+        f = omega.size
+        y = np.empty((n_draws, f, len(pilot), len(aircraft)), dtype=complex)
+        g = np.full((n_draws, f, len(aircraft), len(pilot)), np.nan, dtype=complex)
+        power = np.full((n_draws, f, posterior.n_channels), np.nan)
+        if not complete:
+            coefs = np.nan_to_num(coefs, nan=0.0)   # the rows not fitted do not enter Y_π
+        for start in range(0, n_draws, CHUNK):
+            part = slice(start, min(start + CHUNK, n_draws))
+            poly = spectral.ar_polynomial(coefs[part], omega, process.dt)
+            y[part] = spectral.pilot_frf(poly, pilot, aircraft)
+            if factors is not None:
+                g[part] = spectral.aircraft_frf(poly, pilot, aircraft)
+                # P_ii = dt Σ_kl H_ik Σ_kl H̄_il = dt ‖(H C)_i‖² with Σ = C Cᵀ (Eq. 15's diagonal)
+                weighted = spectral.transfer_matrix(poly) @ factors[part][:, None]
+                power[part] = process.dt * np.sum(np.abs(weighted) ** 2, axis=-1)
     y_mag, y_phase = _response_bands(y, process.pilot_frf(omega), level)
     if complete:
         g_mag, g_phase = _response_bands(g, process.aircraft_frf(omega), level)

@@ -234,15 +234,16 @@ class RegularizedFit:
         d = self.coefficients.shape[1]
         rows: list[tuple[tuple[RowFit, float], ...] | None] = [None] * d
         rng = np.random.default_rng() if rng is None else rng
-        for i, mix in zip(self.fitted, self.mixtures, strict=True):
-            parts: list[tuple[RowFit, float]] = []
-            for c in mix:
-                if n_hyper > 0 and c.weight >= LAPLACE_MIN_WEIGHT:
-                    parts.extend(self._hyper_draws(i, c, max(2, round(n_hyper * c.weight)),
-                                                   rng))
-                else:
-                    parts.append((c.fit, c.weight))
-            rows[i] = tuple(parts)
+        with blas_threads(0):   # the rows' factors at the draws: the tuning's small work
+            for i, mix in zip(self.fitted, self.mixtures, strict=True):
+                parts: list[tuple[RowFit, float]] = []
+                for c in mix:
+                    if n_hyper > 0 and c.weight >= LAPLACE_MIN_WEIGHT:
+                        parts.extend(self._hyper_draws(
+                            i, c, max(2, round(n_hyper * c.weight)), rng))
+                    else:
+                        parts.append((c.fit, c.weight))
+                rows[i] = tuple(parts)
         return CoefficientPosterior(
             rows=tuple(rows), scales=self.scales, input_scales=self.input_scales,
             n_lags=self.n_lags, sigma=self.sigma, dof=max(self.n_rows - df, d + 3.0),

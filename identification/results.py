@@ -22,7 +22,6 @@ from pilotid.core.jsonio import complex_to_json
 from pilotid.identification.frequency import OmegaSpec, check_omega, resolve_omega
 from pilotid.identification.process import ARProcess
 from pilotid.identification.records import GroundTruth, Record, rms_about_mean
-from pilotid.identification.threads import blas_threads
 
 if TYPE_CHECKING:
     from pilotid.identification.estimator import Settings
@@ -425,12 +424,9 @@ class ARResults:
 
             hyper_rng, draw_rng = (np.random.default_rng(s) for s in
                                    np.random.SeedSequence(seed).spawn(2))
-            # draws of rows of at most (d + m) L coefficients, whatever the record length:
-            # one BLAS thread made them 1.4x faster on two cores (224 against 310-319 ms)
-            with blas_threads(0):
-                posterior = self.regularization.posterior(n_hyper=HYPER_DRAWS, rng=hyper_rng)
-                bands = posterior_bands(posterior, self.process, omega, level=level,
-                                        n_draws=n_boot, seed=draw_rng)
+            posterior = self.regularization.posterior(n_hyper=HYPER_DRAWS, rng=hyper_rng)
+            bands = posterior_bands(posterior, self.process, omega, level=level,
+                                    n_draws=n_boot, seed=draw_rng)
             if isinstance(seed, int):
                 bands = dataclasses.replace(bands, seed=seed)
             if seed is not None:

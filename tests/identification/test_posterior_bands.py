@@ -169,17 +169,20 @@ def test_posterior_bands_are_drawn_on_one_blas_thread(regularized, monkeypatch):
     """Whatever BLAS the caller left on: the draws are small dense work (one thread was
     1.4x faster on two cores)."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
-    from pilotid.identification import posterior
+    from pilotid.identification import evidence, spectral
 
     seen: list[set[int]] = []
-    original = posterior.posterior_bands
 
-    def spy(*args, **kwargs):
-        seen.append({i["num_threads"] for i in threadpoolctl.threadpool_info()
-                     if i["user_api"] == "blas"})
-        return original(*args, **kwargs)
+    def spy(original):
+        def wrapped(*args, **kwargs):
+            seen.append({i["num_threads"] for i in threadpoolctl.threadpool_info()
+                         if i["user_api"] == "blas"})
+            return original(*args, **kwargs)
+        return wrapped
 
-    monkeypatch.setattr(posterior, "posterior_bands", spy)
+    # the hyperparameter draws' factors and the coefficient draws' work, chunk by chunk
+    monkeypatch.setattr(evidence.RowBatch, "factor", spy(evidence.RowBatch.factor))
+    monkeypatch.setattr(spectral, "ar_polynomial", spy(spectral.ar_polynomial))
     with threadpoolctl.threadpool_limits(2, user_api="blas"):
         regularized.bands(OMEGA, n_bootstrap=40, seed=5)
-    assert seen == [{1}]
+    assert seen and all(s == {1} for s in seen)
