@@ -357,18 +357,14 @@ class Tuner:
         for k, f in zip(keys, self.optimize(keys, [starts[i] for i in rows]), strict=True):
             done[k[0]][(k[2], k[3])] = f
         scanned: dict[int, dict[tuple[int, int], float]] = {i: {} for i in rows}
-        # a row's probes depend only on its current optimum: kept until that moves; a
-        # probe's value only on its problem and the hyperparameters it is evaluated at
-        # (an optimum that moved to another window without changing them, as a window
-        # move that converges at once, keeps the values of its other windows)
-        scanned_at: dict[int, RowFit] = {}
+        # a probe's value depends only on its problem and the hyperparameters it is
+        # evaluated at: kept while a row's optimum stays, and when it moves to another
+        # window without changing them (a window move that converges at once)
         evaluated: dict[tuple[int, tuple[int, int]], tuple[bytes, float]] = {}
         for _ in range(MAX_ROUNDS):
             probe, against = [], []
             for i in rows:
                 best = min(done[i], key=lambda k: done[i][k].criterion)
-                if scanned_at.get(i) is done[i][best]:
-                    continue
                 scanned[i] = {}
                 at = done[i][best].free.tobytes()
                 cand = [(k, best[1]) for k in delays] if search[i] else []
@@ -382,7 +378,6 @@ class Tuner:
                     else:
                         probe.append((i, design, *key))
                         against.append(done[i][best])
-                scanned_at[i] = done[i][best]
             values = self.criteria(probe, against) if probe else []
             for k, f, v in zip(probe, against, values, strict=True):
                 scanned[k[0]][(k[2], k[3])] = v
