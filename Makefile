@@ -42,6 +42,7 @@ bench: install
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/identify_speed.py
 	$(BIN)/python benchmarks/identification_accuracy.py
+	$(BIN)/python benchmarks/identification_limits.py
 	$(BIN)/python benchmarks/rl_training.py
 	$(BIN)/python benchmarks/campaign_scaling.py
 

@@ -17,7 +17,12 @@ from typing import Any
 
 from pilotid.agents.base import Pilot
 from pilotid.agents.closed_loop import ClosedLoopStats, calibrate_remnant, closed_loop_stats
-from pilotid.agents.multiloop import GustFeedforwardPilot, MultiloopPilot, MultiloopPilotParams
+from pilotid.agents.multiloop import (
+    GustFeedforwardPilot,
+    MultiloopPilot,
+    MultiloopPilotParams,
+    PilotARXRows,
+)
 from pilotid.agents.precision import PrecisionPilot, PrecisionPilotParams
 from pilotid.agents.registry import SCRIPTED_PILOTS, make_pilot
 
@@ -38,6 +43,7 @@ __all__ = [
     "MultiloopPilot",
     "MultiloopPilotParams",
     "Pilot",
+    "PilotARXRows",
     "PrecisionPilot",
     "PrecisionPilotParams",
     "calibrate_remnant",

@@ -110,6 +110,7 @@ __all__ = [
     "GustFeedforwardPilot",
     "MultiloopPilot",
     "MultiloopPilotParams",
+    "PilotARXRows",
 ]
 
 PILOT_OUTPUTS = vocab.PILOT_CHANNELS
@@ -204,6 +205,119 @@ class MultiloopPilotParams:
     def effective_delay_s(self) -> float:
         """Pure delay ``d·dt`` plus the neuromuscular filter's one held sample, s."""
         return (self.delay_samples + 1) * self.dt_s
+
+
+@dataclass(frozen=True)
+class PilotARXRows:
+    """The pilot's two output rows as exact finite autoregressions with exogenous inputs.
+
+    ``π_i(n) = Σ_k own[i, k-1] π_i(n-k) + Σ_j Σ_k inputs[i, j, k-1] θ_j(n-k) + ε_i(n)``
+    (``k`` from 1), ``ε_i`` white with standard deviation ``innovation_std[i]``,
+    independent of every regressor: the row of a VAR fitted to the pilot's records as the
+    data define it, in the VAR's sign convention (module docstring: ``(1 - α_i B)
+    D_nm(B) π_i(n) = g B^{d+1} Σ_j K_ij N_ij(B) θ_j(n) + g b_i w_i(n-2)``).
+
+    Attributes
+    ----------
+    own : array, shape (2, 3)
+        Coefficients of the row's own lags 1-3 (the other pilot output's are zero).
+    inputs : array, shape (2, 3, d + 2)
+        Coefficients of ``(φ, ψ, β)`` at lags ``1 .. d + 2``; zero before lag ``d + 1``
+        (deg/deg for the wheel, cm/deg for the pedal).
+    innovation_std : array, shape (2,)
+        ``g b_i``: the wheel's in deg, the pedal's in cm.
+    """
+
+    own: NDArray[np.float64]
+    inputs: NDArray[np.float64]
+    innovation_std: NDArray[np.float64]
+
+    def describing_function(self, omega_rad_s: ArrayLike, dt_s: float
+                            ) -> NDArray[np.complex128]:
+        """``Y_π`` of the rows, ``B_ij(z) / A_i(z)``, shape ``(n_freqs, 2, 3)``."""
+        omega = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
+        z = np.exp(-1j * omega * float(dt_s))
+        lags_own = z[:, None] ** np.arange(1, self.own.shape[1] + 1)[None]
+        lags_in = z[:, None] ** np.arange(1, self.inputs.shape[2] + 1)[None]
+        den = 1.0 - lags_own @ self.own.T                                  # (n, 2)
+        num = np.einsum("nk,ijk->nij", lags_in, self.inputs)               # (n, 2, 3)
+        return num / den[:, :, None]
+
+    def support(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """Where the coefficients are nonzero: masks shaped like :attr:`own` and
+        :attr:`inputs`."""
+        return self.own != 0.0, self.inputs != 0.0
+
+    @property
+    def n_lags(self) -> int:
+        """The rows' longest lag, samples."""
+        return max(self.own.shape[1], self.inputs.shape[2])
+
+    def design(self, row: int, pilot: NDArray[np.float64], aircraft: NDArray[np.float64]
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The regression of row ``row`` on its nonzero lags only, for one record.
+
+        Parameters
+        ----------
+        row : int
+            0 (wheel) or 1 (pedal).
+        pilot, aircraft : arrays, shapes (n, 2) and (n, 3)
+            The record's ``(δw, δp)`` and ``(φ, ψ, β)`` in the rows' units.
+
+        Returns
+        -------
+        regressors : array, shape (n - n_lags, p)
+            The row's own lags 1-3, then each input's nonzero lags (inputs in order).
+        target : array, shape (n - n_lags,)
+            ``π_row(n)``.
+        coefficients : array, shape (p,)
+            The true coefficients of those regressors.
+        """
+        own, inputs = self.support()
+        lag, n = self.n_lags, pilot.shape[0]
+        cols = [pilot[lag - k:n - k, row] for k in np.flatnonzero(own[row]) + 1]
+        truth = list(self.own[row][own[row]])
+        for j in range(inputs.shape[1]):
+            for k in np.flatnonzero(inputs[row, j]) + 1:
+                cols.append(aircraft[lag - k:n - k, j])
+                truth.append(self.inputs[row, j, k - 1])
+        return np.column_stack(cols), pilot[lag:, row], np.asarray(truth)
+
+    def least_squares(self, records: Sequence[Any]) -> PilotARXRows:
+        """These rows re-estimated from ``records`` by least squares on their nonzero lags
+        alone: an estimator told the rows' structure (the conditional maximum-likelihood
+        estimate once the support is known), the floor a VAR's pilot rows are measured
+        against.
+
+        Parameters
+        ----------
+        records : sequence of Record
+            With pilot channels ``(δw, δp)`` and aircraft channels ``(φ, ψ, β)``; pooled,
+            each record's mean removed (as the AR methods do).
+
+        Returns
+        -------
+        PilotARXRows
+            The estimates (zero off the support) and the residuals' standard deviations.
+        """
+        own, inputs = np.zeros_like(self.own), np.zeros_like(self.inputs)
+        own_mask, in_mask = self.support()
+        sigma = np.zeros(own.shape[0])
+        for i in range(own.shape[0]):
+            parts = []
+            for r in records:
+                p = r.select(list(r.pilot)).data
+                a = r.select(list(r.aircraft)).data
+                parts.append(self.design(i, p - p.mean(axis=0), a - a.mean(axis=0)))
+            x = np.concatenate([q[0] for q in parts])
+            y = np.concatenate([q[1] for q in parts])
+            coef = np.linalg.lstsq(x, y, rcond=None)[0]
+            resid = y - x @ coef
+            sigma[i] = math.sqrt(float(resid @ resid) / max(y.size - coef.size, 1))
+            n_own = int(own_mask[i].sum())
+            own[i, own_mask[i]] = coef[:n_own]
+            inputs[i][in_mask[i]] = coef[n_own:]     # input by input, lag by lag: design()
+        return PilotARXRows(own=own, inputs=inputs, innovation_std=sigma)
 
 
 @dataclass(frozen=True)
@@ -475,6 +589,27 @@ class MultiloopPilot:
         ll = f.ll_d + f.ll_c * (1.0 - f.ll_a) / (z - f.ll_a)
         delay = z ** (-p.delay_samples)
         return self.neuromuscular_response(omega)[:, :, None] * delay * f.gain * ll
+
+    def arx_rows(self) -> PilotARXRows:
+        """The pilot's rows as the exact finite ARX a VAR of its records estimates.
+
+        From :meth:`predict`'s recursions (``ρ(n+1) = α ρ(n) + b w(n)``, the lead-lag's
+        ``ℓ(n+1) = α ℓ(n) + (1 - α) θ(n)`` read out as ``c ℓ + (T_L/T_I) θ`` with ``c = 1 -
+        T_L/T_I``, the neuromuscular ``π(n+1) = -a_1 π(n) - a_2 π(n-1) + g u(n)``): the
+        own lags are those of ``(1 - α B)(1 + a_1 B + a_2 B²)``, each input's lags ``d + 1``
+        and ``d + 2`` carry ``g K (T_L/T_I)`` and ``g K (c (1 - α) - α T_L/T_I)``, and the
+        innovation is ``g b w(n - 2)``.  For :class:`GustFeedforwardPilot` these are the
+        rows of the feedback path (its feedforward adds terms in the felt gusts).
+        """
+        f, d = self._f, self.params.delay_samples
+        a1, a2 = -f.nm_phi[0, 0], -f.nm_phi[0, 1]
+        g = 1.0 + a1 + a2
+        alpha = f.rem_a                                                   # (2,)
+        own = np.stack([-np.array([a1 - al, a2 - al * a1, -al * a2]) for al in alpha])
+        inputs = np.zeros((2, 3, d + 2))
+        inputs[:, :, d] = g * f.gain * f.ll_d
+        inputs[:, :, d + 1] = g * f.gain * (f.ll_c * (1.0 - f.ll_a) - f.ll_a * f.ll_d)
+        return PilotARXRows(own=own, inputs=inputs, innovation_std=g * f.rem_b)
 
     def parameters(self) -> dict[tuple[str, str], dict[str, Any]]:
         """The true parameters of every loop in the names of the pilot-model fits.

@@ -237,4 +237,9 @@ def regularized_figure(r: Any, ls: Any, reg: Any) -> None:
         "(benchmarks/regularized_bias.py, README “What still limits the regularized "
         "method”): the evidence starts the wheel row's kernels a sample or more before the "
         "pilot's delay, which leaves δw/φ's gain a few tenths of a dB high at 12000 samples; "
-        "with the delay known, --delay K removes that bias.", css_class="note")
+        "with the delay known, --delay K removes that bias. What the records allow "
+        "(benchmarks/identification_limits.py, README “What the records allow”, 60 seeds): "
+        "least squares told the pilot rows' nonzero lags has 0.56× least squares' δw/φ "
+        "error at 600 samples and 0.60× at 12000, where the regularized method has 0.74× "
+        "and 0.94×; at 1200 samples the regularized method is within 3–24 % of it on the "
+        "wheel's loops.", css_class="note")

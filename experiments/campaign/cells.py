@@ -53,6 +53,7 @@ __all__ = [
     "one_thread",
     "run_cell",
     "run_chunk",
+    "simulate_cell",
     "stream_seed",
 ]
 
@@ -399,16 +400,27 @@ def _fit_baseline(records: list[Any], cell: Cell, settings: CampaignSettings,
                  median_estimate_db=e.median_estimate_db) for e in errors]
 
 
+def simulate_cell(cell: Cell, settings: CampaignSettings) -> tuple[Any, str, list[Any]]:
+    """The pilot, its name and the records of ``cell``, as :func:`run_cell` flies them
+    (seed :func:`stream_seed` of the cell's key): the same records for any script that
+    studies a campaign's cells."""
+    from pilotid.experiments.rollout import simulate
+
+    setup = setup_for(cell, settings)
+    task = build_task(setup)
+    pilot, pilot_name = build_pilot(setup, task)
+    records = simulate(pilot, task, seed=stream_seed(cell.key, "simulate"),
+                       pilot_name=pilot_name, **setup.simulate_options)
+    return pilot, pilot_name, records
+
+
 def run_cell(cell: Cell, settings: CampaignSettings) -> list[dict[str, Any]]:
     """Simulate ``cell``, fit and validate every estimate; its rows in a fixed order.
 
     Rows come per fit (in the spec's order), then per baseline, each with one row per
     channel (:func:`channel_keys`).
     """
-    from pilotid.experiments.rollout import simulate
-
     t_cell = time.perf_counter()
-    setup = setup_for(cell, settings)
     sim_seed = stream_seed(cell.key, "simulate")
     rows: list[dict[str, Any]] = []
     estimates = [("ar", fit) for fit in settings.fits]
@@ -416,10 +428,7 @@ def run_cell(cell: Cell, settings: CampaignSettings) -> list[dict[str, Any]]:
     t0 = time.perf_counter()
     pilot_name = None
     try:
-        task = build_task(setup)
-        pilot, pilot_name = build_pilot(setup, task)
-        records = simulate(pilot, task, seed=sim_seed, pilot_name=pilot_name,
-                           **setup.simulate_options)
+        _, pilot_name, records = simulate_cell(cell, settings)
     except PilotidError as exc:
         message = " ".join(str(exc).split())
         for estimator, fit in estimates:

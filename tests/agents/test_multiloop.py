@@ -207,3 +207,58 @@ def test_state_space_reproduces_predict_and_describing_function(delay: int) -> N
     np.testing.assert_allclose(ss_frf, pilot.describing_function(omega), rtol=1e-9, atol=1e-12)
     # The remnant input drives only the remnant filters.
     assert np.count_nonzero(e) == 2
+
+
+def _arx_residual(rows, act: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """ε(n) = π(n) - Σ own π(n-k) - Σ inputs θ(n-k) for n past the rows' longest lag."""
+    lag = max(rows.own.shape[1], rows.inputs.shape[2])
+    n = act.shape[0]
+    eps = act[lag:].astype(float).copy()
+    for k in range(1, rows.own.shape[1] + 1):
+        eps -= act[lag - k:n - k] * rows.own[:, k - 1]
+    for k in range(1, rows.inputs.shape[2] + 1):
+        eps -= theta[lag - k:n - k] @ rows.inputs[:, :, k - 1].T
+    return eps
+
+
+@pytest.mark.parametrize("delay", [0, 1, 4])
+def test_arx_rows_give_the_describing_function(delay: int) -> None:
+    pilot = MultiloopPilot(MultiloopPilotParams(delay_samples=delay))
+    rows = pilot.arx_rows()
+    omega = np.logspace(-1.5, 1.7, 50)
+    np.testing.assert_allclose(rows.describing_function(omega, DT),
+                               pilot.describing_function(omega), rtol=1e-10, atol=1e-12)
+    own, inputs = rows.support()
+    assert own.all() and not inputs[:, :, :delay].any()
+    # the wheel's leads answer at d + 1, the lag-only loops (beta, the pedal) at d + 2
+    assert inputs[0, :2, delay].all() and not inputs[0, 2, delay] and inputs[0, 2, delay + 1]
+
+
+def test_arx_rows_reproduce_the_pilot_and_its_innovation() -> None:
+    """Driven by random aircraft outputs, the pilot's actions follow the rows exactly
+    (deterministic) and leave a white innovation of the stated variance (with remnant)."""
+    rng = np.random.default_rng(4)
+    theta = rng.normal(size=(20000, 3))
+    pilot = MultiloopPilot(seed=3)
+    rows = pilot.arx_rows()
+    eps = _arx_residual(rows, _drive(pilot, theta[:400]), theta[:400])
+    scale = np.abs(_drive(pilot, theta[:400])).max(axis=0)
+    assert np.all(np.abs(eps).max(axis=0) < 1e-5 * scale)        # float32 actions
+
+    obs = np.zeros((theta.shape[0], len(pilot.observation_names)))
+    obs[:, :3] = theta
+    act = np.empty((theta.shape[0], 2))
+    state = None
+    for n in range(theta.shape[0]):
+        act[n], state = pilot.predict(obs[n], state=state, deterministic=False)
+    eps = _arx_residual(rows, act, theta)
+    n = eps.shape[0]
+    # sample std within 4 standard errors (1/sqrt(2n) relative) of the stated one
+    np.testing.assert_allclose(eps.std(axis=0), rows.innovation_std, rtol=4 / np.sqrt(2 * n))
+    # white, and uncorrelated with the rows' regressors (|r| within 4/sqrt(n))
+    for i in range(2):
+        e = eps[:, i] / eps[:, i].std()
+        assert abs(np.mean(e[1:] * e[:-1])) < 4 / np.sqrt(n)
+        for j in range(3):
+            x = theta[6 - 1:-1, j]                # θ_j(n-1) aligned with eps (lag 6)
+            assert abs(np.corrcoef(e, x[:n])[0, 1]) < 4 / np.sqrt(n)

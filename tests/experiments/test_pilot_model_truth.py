@@ -141,3 +141,30 @@ def test_tracking_lead_pilot_within_the_issue_targets() -> None:
                      abs(got["omega_nm_rad_s"] / truth["omega_nm_rad_s"] - 1)])
     median = np.median(errs, axis=0)
     assert median[0] < 0.10 and median[1] < 0.02 and median[2] < 0.10, median
+
+
+def test_approach_records_follow_the_pilots_exact_arx_rows() -> None:
+    """The records' pilot rows are the pilot's finite ARX (``MultiloopPilot.arx_rows``):
+    least squares on their nonzero lags alone (``PilotARXRows.least_squares``) recovers
+    every coefficient within 4.5 of its standard errors and the innovation's standard
+    deviation within 3 %."""
+    task = ApproachTask("II")
+    pilot = MultiloopPilot.for_task(task, seed=1)
+    records = simulate(pilot, task, seed=1, n_samples=6000)
+    rows = pilot.arx_rows()
+    est = rows.least_squares(records)
+    own, inputs = rows.support()
+    assert not est.own[~own].any() and not est.inputs[~inputs].any()
+    for i in range(2):
+        parts = []
+        for r in records:
+            p, a = r.select(list(r.pilot)).data, r.select(list(r.aircraft)).data
+            parts.append(rows.design(i, p - p.mean(axis=0), a - a.mean(axis=0)))
+        x = np.concatenate([q[0] for q in parts])
+        y = np.concatenate([q[1] for q in parts])
+        resid = y - x @ np.linalg.lstsq(x, y, rcond=None)[0]
+        se = np.sqrt(np.diag(np.linalg.inv(x.T @ x)) * (resid @ resid) / (y.size - x.shape[1]))
+        fitted = np.concatenate([est.own[i][own[i]], est.inputs[i][inputs[i]]])
+        truth = np.concatenate([rows.own[i][own[i]], rows.inputs[i][inputs[i]]])
+        assert np.all(np.abs(fitted - truth) < 4.5 * se), (fitted - truth) / se
+        assert abs(est.innovation_std[i] / rows.innovation_std[i] - 1.0) < 0.03
