@@ -44,6 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
+from identification_accuracy import IFR_SPEC, spec_text  # the accuracy benchmark's grid
 
 from pilotid.agents.multiloop import MultiloopPilot
 from pilotid.core.atomic import write_text
@@ -52,25 +53,10 @@ from pilotid.experiments.campaign.cells import simulate_cell
 from pilotid.experiments.campaign.spec import parse_spec
 from pilotid.identification.validation import frf_errors, validate
 
-HERE = Path(__file__).resolve().parent
-SPEC = HERE / "campaigns" / "accuracy.toml"
 CHANNELS = ("delta_w/phi", "delta_w/psi", "delta_w/beta", "delta_p/beta")
 BAND = (0.5, 5.0)
 RATIO_TARGET = 0.6
 DRAWS = 4000
-
-
-def _spec_text(seeds: int, lengths: list[int]) -> str:
-    """The accuracy campaign's spec with its seeds and lengths (as the benchmark sets them)."""
-    import re
-
-    text = SPEC.read_text(encoding="utf-8")
-    for key, value in (("seed", f"{{ start = 0, stop = {seeds} }}"),
-                       ("n_samples", "[" + ", ".join(str(n) for n in lengths) + "]")):
-        text, count = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
-        if count != 1:
-            raise RuntimeError(f"{SPEC.name}: expected one '{key} = ...' line in [grid]")
-    return text
 
 
 def _errors(estimate: np.ndarray, records: list) -> dict[str, float]:
@@ -93,7 +79,7 @@ def _oracle(records: list, seed: int) -> np.ndarray:
 
 def run(seeds: int, lengths: list[int], oracle: bool) -> dict[int, list[dict[str, Any]]]:
     """Per length, one row per seed: every method's error per loop (dB)."""
-    spec = parse_spec(_spec_text(seeds, lengths), SPEC)
+    spec = parse_spec(spec_text(IFR_SPEC, seeds, lengths), IFR_SPEC)
     out: dict[int, list[dict[str, Any]]] = {n: [] for n in lengths}
     for cell in spec.cells():
         values = cell.values
