@@ -299,7 +299,24 @@ class PilotARXRows:
         -------
         PilotARXRows
             The estimates (zero off the support) and the residuals' standard deviations.
+
+        Raises
+        ------
+        SettingError
+            No records, records without two pilot and three aircraft channels, or records
+            too short for the rows' lags.
         """
+        if not records:
+            raise SettingError("least_squares needs at least one record")
+        for r in records:
+            if (len(r.pilot), len(r.aircraft)) != self.inputs.shape[:2]:
+                raise SettingError(
+                    f"{r.label} has pilot channels {list(r.pilot)} and aircraft "
+                    f"channels {list(r.aircraft)}; these rows need {self.inputs.shape[0]} and "
+                    f"{self.inputs.shape[1]} (δw, δp and φ, ψ, β)")
+            if r.n_samples <= 2 * self.n_lags:
+                raise SettingError(f"{r.label} has {r.n_samples} samples; these "
+                                   f"rows need more than {2 * self.n_lags}")
         own, inputs = np.zeros_like(self.own), np.zeros_like(self.inputs)
         own_mask, in_mask = self.support()
         sigma = np.zeros(own.shape[0])

@@ -262,3 +262,22 @@ def test_arx_rows_reproduce_the_pilot_and_its_innovation() -> None:
         for j in range(3):
             x = theta[6 - 1:-1, j]                # θ_j(n-1) aligned with eps (lag 6)
             assert abs(np.corrcoef(e, x[:n])[0, 1]) < 4 / np.sqrt(n)
+
+
+def test_arx_rows_least_squares_refuses_records_it_cannot_fit() -> None:
+    from pilotid.core.errors import SettingError
+    from pilotid.identification import Record
+
+    rows = MultiloopPilot().arx_rows()
+    data = np.random.default_rng(0).normal(size=(100, 4))
+    wheel_only = Record(data=data, channels=("delta_w", "phi", "psi", "beta"), dt=DT,
+                        pilot=("delta_w",), aircraft=("phi", "psi", "beta"))
+    with pytest.raises(SettingError, match="pilot channels"):
+        rows.least_squares([wheel_only])
+    with pytest.raises(SettingError, match="at least one record"):
+        rows.least_squares([])
+    short = Record(data=np.random.default_rng(1).normal(size=(10, 5)),
+                   channels=("delta_w", "delta_p", "phi", "psi", "beta"), dt=DT,
+                   pilot=("delta_w", "delta_p"), aircraft=("phi", "psi", "beta"))
+    with pytest.raises(SettingError, match="samples"):
+        rows.least_squares([short])
