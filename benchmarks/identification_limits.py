@@ -146,10 +146,31 @@ def print_summary(summary: dict[str, Any], methods: list[str], n_seeds: int) -> 
             print(f"  known support above {RATIO_TARGET}x least squares on: " + ", ".join(reach))
 
 
+def _seeds(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"need a whole number of seeds >= 2, got {text!r}")
+    return value
+
+
+def _lengths(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if not values or min(values) < 200:
+        raise argparse.ArgumentTypeError(
+            f"need comma-separated record lengths of at least 200 samples, got {text!r}")
+    return values
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, default=20, help="seeds 0 .. SEEDS-1")
-    parser.add_argument("--lengths", type=str, default="600,1200,12000",
+    parser.add_argument("--seeds", type=_seeds, default=20, help="seeds 0 .. SEEDS-1")
+    parser.add_argument("--lengths", type=_lengths, default=[600, 1200, 12000],
                         help="comma-separated record lengths (default 600,1200,12000)")
     parser.add_argument("--oracle", action="store_true",
                         help="add the parametric oracle (about 1 min per 12000-sample fit)")
@@ -157,7 +178,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="write every number here")
     args = parser.parse_args()
     seeds = 3 if args.quick else args.seeds
-    lengths = [1200] if args.quick else [int(v) for v in args.lengths.split(",")]
+    lengths = [1200] if args.quick else args.lengths
     methods = ["least-squares", "regularized", "known support"] + (
         ["oracle"] if args.oracle else [])
     t0 = time.perf_counter()
