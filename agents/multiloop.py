@@ -226,17 +226,20 @@ class PilotARXRows:
         (deg/deg for the wheel, cm/deg for the pedal).
     innovation_std : array, shape (2,)
         ``g b_i``: the wheel's in deg, the pedal's in cm.
+    dt_s : float
+        Sample interval, s.
     """
 
     own: NDArray[np.float64]
     inputs: NDArray[np.float64]
     innovation_std: NDArray[np.float64]
+    dt_s: float
 
-    def describing_function(self, omega_rad_s: ArrayLike, dt_s: float
-                            ) -> NDArray[np.complex128]:
-        """``Y_π`` of the rows, ``B_ij(z) / A_i(z)``, shape ``(n_freqs, 2, 3)``."""
+    def describing_function(self, omega_rad_s: ArrayLike) -> NDArray[np.complex128]:
+        """``Y_π`` of the rows, ``B_ij(z) / A_i(z)`` at ``z = e^{jω dt}``, shape
+        ``(n_freqs, 2, 3)``."""
         omega = np.atleast_1d(np.asarray(omega_rad_s, dtype=float))
-        z = np.exp(-1j * omega * float(dt_s))
+        z = np.exp(-1j * omega * self.dt_s)
         lags_own = z[:, None] ** np.arange(1, self.own.shape[1] + 1)[None]
         lags_in = z[:, None] ** np.arange(1, self.inputs.shape[2] + 1)[None]
         den = 1.0 - lags_own @ self.own.T                                  # (n, 2)
@@ -303,8 +306,8 @@ class PilotARXRows:
         Raises
         ------
         SettingError
-            No records, records without two pilot and three aircraft channels, or records
-            too short for the rows' lags.
+            No records, records without two pilot and three aircraft channels, at another
+            sample interval, or too short for the rows' lags.
         """
         if not records:
             raise SettingError("least_squares needs at least one record")
@@ -314,6 +317,9 @@ class PilotARXRows:
                     f"{r.label} has pilot channels {list(r.pilot)} and aircraft "
                     f"channels {list(r.aircraft)}; these rows need {self.inputs.shape[0]} and "
                     f"{self.inputs.shape[1]} (δw, δp and φ, ψ, β)")
+            if not math.isclose(float(r.dt), self.dt_s, rel_tol=1e-6):
+                raise SettingError(f"{r.label} is sampled at {r.dt:g} s; these rows are at "
+                                   f"{self.dt_s:g} s")
             if r.n_samples <= 2 * self.n_lags:
                 raise SettingError(f"{r.label} has {r.n_samples} samples; these "
                                    f"rows need more than {2 * self.n_lags}")
@@ -334,7 +340,7 @@ class PilotARXRows:
             n_own = int(own_mask[i].sum())
             own[i, own_mask[i]] = coef[:n_own]
             inputs[i][in_mask[i]] = coef[n_own:]     # input by input, lag by lag: design()
-        return PilotARXRows(own=own, inputs=inputs, innovation_std=sigma)
+        return PilotARXRows(own=own, inputs=inputs, innovation_std=sigma, dt_s=self.dt_s)
 
 
 @dataclass(frozen=True)
@@ -626,7 +632,8 @@ class MultiloopPilot:
         inputs = np.zeros((2, 3, d + 2))
         inputs[:, :, d] = g * f.gain * f.ll_d
         inputs[:, :, d + 1] = g * f.gain * (f.ll_c * (1.0 - f.ll_a) - f.ll_a * f.ll_d)
-        return PilotARXRows(own=own, inputs=inputs, innovation_std=g * f.rem_b)
+        return PilotARXRows(own=own, inputs=inputs, innovation_std=g * f.rem_b,
+                            dt_s=self.params.dt_s)
 
     def parameters(self) -> dict[tuple[str, str], dict[str, Any]]:
         """The true parameters of every loop in the names of the pilot-model fits.

@@ -96,7 +96,7 @@ def run(seeds: int, lengths: list[int], oracle: bool) -> dict[int, list[dict[str
                                if e.key in CHANNELS}
             rows = pilot.arx_rows().least_squares(records)
             row["known support"] = _errors(
-                rows.describing_function(records[0].truth.omega_rad_s, records[0].dt), records)
+                rows.describing_function(records[0].truth.omega_rad_s), records)
             if oracle:
                 row["oracle"] = _errors(_oracle(records, row["seed"]), records)
         out[int(values["n_samples"])].append(row)

@@ -226,7 +226,7 @@ def test_arx_rows_give_the_describing_function(delay: int) -> None:
     pilot = MultiloopPilot(MultiloopPilotParams(delay_samples=delay))
     rows = pilot.arx_rows()
     omega = np.logspace(-1.5, 1.7, 50)
-    np.testing.assert_allclose(rows.describing_function(omega, DT),
+    np.testing.assert_allclose(rows.describing_function(omega),
                                pilot.describing_function(omega), rtol=1e-10, atol=1e-12)
     own, inputs = rows.support()
     assert own.all() and not inputs[:, :, :delay].any()
@@ -281,3 +281,8 @@ def test_arx_rows_least_squares_refuses_records_it_cannot_fit() -> None:
                    pilot=("delta_w", "delta_p"), aircraft=("phi", "psi", "beta"))
     with pytest.raises(SettingError, match="samples"):
         rows.least_squares([short])
+    other_step = Record(data=np.random.default_rng(2).normal(size=(100, 5)),
+                        channels=("delta_w", "delta_p", "phi", "psi", "beta"), dt=0.1,
+                        pilot=("delta_w", "delta_p"), aircraft=("phi", "psi", "beta"))
+    with pytest.raises(SettingError, match=r"sampled at 0\.1 s"):
+        rows.least_squares([other_step])
