@@ -80,10 +80,14 @@ def check_lengths(
             )
     need = (order + 1) * d
     if n_effective <= need:
+        total = sum(r.n_samples for r in records)
+        used = (f"got {n_effective} in {len(records)} record(s)" if n_effective == total else
+                f"got {n_effective} of the {total} in {len(records)} record(s) (a regression "
+                f"uses each record's samples after its first {order})")
         raise InsufficientDataError(
             f"AR order {order} with {d} channels needs more than {need} samples for "
-            f"{method}, got {n_effective} in {len(records)} record(s); lower max_order "
-            "(--max-order) or supply longer or more records"
+            f"{method}, {used}; lower max_order (--max-order) or supply longer or more "
+            "records"
         )
 
 

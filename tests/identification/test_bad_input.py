@@ -48,7 +48,8 @@ def test_too_few_samples_for_the_order(lateral_record):
     with pytest.raises(
         InsufficientDataError,
         match=r"AR order 20 with 5 channels needs more than 105 samples for least-squares, got "
-        r"40 in 1 record\(s\); lower max_order",
+        r"40 of the 60 in 1 record\(s\) \(a regression uses each record's samples after its "
+        r"first 20\); lower max_order",
     ):
         identify(short)
     with pytest.raises(
