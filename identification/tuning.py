@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pilotid.identification.evidence import RowBatch, RowFit, optimize
+from pilotid.identification.evidence import LOG_2PI_1, RowBatch, RowFit, optimize
 from pilotid.identification.kernels import KERNELS, Kernel, get_kernel
 
 __all__ = [
@@ -297,17 +297,21 @@ class Tuner:
                 out[p] = f
         return [f for f in out if f is not None]
 
-    def criteria(self, keys: Sequence[Key], fits: Sequence[RowFit]) -> NDArray[np.float64]:
-        """ABIC of every problem at the hyperparameters of the matching fit (one factor each)."""
+    def objectives(self, keys: Sequence[Key], points: Sequence[NDArray[np.float64]]
+                   ) -> NDArray[np.float64]:
+        """``-2 log ML`` of every problem at the free coordinates ``points`` (one factor
+        each)."""
         out = np.empty(len(keys))
         for pos in self._by_window(keys).values():
             batch = self.batch([keys[p] for p in pos])
-            slots = np.stack([fits[p].free[:-1].reshape(self.c, self.slots) for p in pos])
-            f = batch.factor(slots, order=0)
-            for a, p in enumerate(pos):
-                out[p] = (f["value"][a] + self.n_rows * (1.0 + math.log(2.0 * math.pi))
-                          + fits[p].penalty + 2.0 * fits[p].n_free)
-        return out
+            slots = np.stack([points[p][:-1].reshape(self.c, self.slots) for p in pos])
+            out[pos] = batch.factor(slots, order=0)["value"]
+        return out + self.n_rows * LOG_2PI_1
+
+    def criteria(self, keys: Sequence[Key], fits: Sequence[RowFit]) -> NDArray[np.float64]:
+        """ABIC of every problem at the hyperparameters of the matching fit (one factor each)."""
+        return self.objectives(keys, [f.free for f in fits]) + np.array(
+            [f.penalty + 2.0 * f.n_free for f in fits])
 
     def posteriors(self, keys: Sequence[Key], fits: Sequence[RowFit]) -> list[RowFit]:
         """The posterior of every problem at the hyperparameters of the matching fit."""
@@ -344,10 +348,7 @@ class Tuner:
         first = dict(fixed)
         probe = [(i, design, k, window[i]) for i in rows if search[i] for k in delays]
         if probe:
-            dummy = [RowFit("", np.zeros(0), np.zeros((0, 0)), 0, 0.0, np.zeros(0),
-                            np.zeros(0, dtype=np.intp), 0.0, np.zeros((0, 0)), 0.0, 0, True,
-                            0.0, starts[k[0]]) for k in probe]
-            values = self.criteria(probe, dummy)
+            values = self.objectives(probe, [starts[k[0]] for k in probe])
             for i in rows:
                 if search[i]:
                     sel = [v for k, v in zip(probe, values, strict=True) if k[0] == i]
@@ -384,13 +385,12 @@ class Tuner:
                 evaluated[(k[0], (k[2], k[3]))] = (f.free.tobytes(), float(v))
             moves, move_starts = [], []
             for i in rows:
-                best = min(done[i], key=lambda k: done[i][k].criterion)
-                mine = [(k, v) for k, v in scanned[i].items() if k not in done[i]]
-                if mine:
-                    k, v = min(mine, key=lambda kv: kv[1])
-                    if v < done[i][best].criterion:
+                if scanned[i]:      # only problems not optimized yet
+                    k, v = min(scanned[i].items(), key=lambda kv: kv[1])
+                    best = min(done[i].values(), key=lambda f: f.criterion)
+                    if v < best.criterion:
                         moves.append((i, design, *k))
-                        move_starts.append(done[i][best].free)
+                        move_starts.append(best.free)
             if not moves:
                 break
             for k, f in zip(moves, self.optimize(moves, move_starts), strict=True):
