@@ -45,6 +45,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 from identification_accuracy import IFR_SPEC, spec_text  # the accuracy benchmark's grid
+from pilot_model_accuracy import _oracle_fit, oracle_errors  # the oracle as defined there
 
 from pilotid.agents.multiloop import MultiloopPilot
 from pilotid.core.atomic import write_text
@@ -64,17 +65,6 @@ def _errors(estimate: np.ndarray, records: list) -> dict[str, float]:
     errs = frf_errors(estimate, truth.pilot_frf, truth.omega_rad_s, pilot=records[0].pilot,
                       aircraft=records[0].aircraft, band=BAND)
     return {e.key: e.median_abs_db for e in errs if e.key in CHANNELS}
-
-
-def _oracle(records: list, seed: int) -> np.ndarray:
-    from pilotid.identification import pilot_models as pm
-    from pilotid.identification.pilot_api import fit_pilot_model
-
-    fit = fit_pilot_model(records, "lead-lag", form="zoh-matched",
-                          loops="delta_w/phi,delta_w/psi,delta_w/beta,delta_p/beta",
-                          shared=(*pm.LIMB_PARAMETERS, "T_I_s"), seed=seed, gc="truth",
-                          route="time")
-    return fit.frf(records[0].truth.omega_rad_s)
 
 
 def run(seeds: int, lengths: list[int], oracle: bool) -> dict[int, list[dict[str, Any]]]:
@@ -98,7 +88,8 @@ def run(seeds: int, lengths: list[int], oracle: bool) -> dict[int, list[dict[str
             row["known support"] = _errors(
                 rows.describing_function(records[0].truth.omega_rad_s), records)
             if oracle:
-                row["oracle"] = _errors(_oracle(records, row["seed"]), records)
+                fit = _oracle_fit(records, row["seed"])
+                row["oracle"] = {ch: db for ch, (db, _) in oracle_errors(fit, records).items()}
         out[int(values["n_samples"])].append(row)
         print(f"  seed {row['seed']:>3}, N {values['n_samples']:>6}: δw/φ " + ", ".join(
             f"{m} {row[m]['delta_w/phi']:.2f}" for m in row if m != "seed") + " dB", flush=True)
@@ -173,7 +164,7 @@ def main() -> None:
     parser.add_argument("--lengths", type=_lengths, default=[600, 1200, 12000],
                         help="comma-separated record lengths (default 600,1200,12000)")
     parser.add_argument("--oracle", action="store_true",
-                        help="add the parametric oracle (about 1 min per 12000-sample fit)")
+                        help="add the parametric oracle (30-50 s per 12000-sample fit)")
     parser.add_argument("--quick", action="store_true", help="3 seeds, 1200 samples")
     parser.add_argument("--json", type=Path, default=None, help="write every number here")
     args = parser.parse_args()
